@@ -1,0 +1,67 @@
+"""Argument validation with errors that name the parameter and what it accepts."""
+
+import math
+import numbers
+from collections.abc import Callable
+from typing import Any
+
+
+def check_real(name: str, value: Any, low: float = -math.inf, high: float = math.inf) -> float:
+    """
+    :return: ``value`` as a float, if it is a finite real number (not a bool) in ``[low, high]``
+    :raises TypeError: not a real number
+    :raises ValueError: NaN, infinite or out of range
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a finite real number, got {value!r} of type {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite real number, got {value}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
+    return value
+
+
+def check_positive_real(name: str, value: Any) -> float:
+    """:return: ``value`` as a float, if it is a finite real number > 0"""
+    value = check_real(name, value)
+    if value <= 0:
+        raise ValueError(f"{name} must be a finite real number > 0, got {value}")
+    return value
+
+
+def check_positive_int(name: str, value: Any) -> int:
+    """
+    :return: ``value`` as an int, if it is an integer (not a bool) >= 1
+    :raises TypeError: not an integer
+    :raises ValueError: < 1
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be a positive integer, got {value!r} of type {type(value).__name__}")
+    if value < 1:
+        raise ValueError(f"{name} must be a positive integer (>= 1), got {value}")
+    return int(value)
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """:return: ``value`` if it is a bool (numpy bools included)"""
+    if not isinstance(value, bool) and type(value).__name__ != "bool_":
+        raise TypeError(f"{name} must be True or False, got {value!r} of type {type(value).__name__}")
+    return bool(value)
+
+
+def check_learning_rate(value: Any) -> float | Callable[[float], float]:
+    """
+    :return: ``value`` if it is a finite float > 0, or a schedule (a callable of the progress remaining)
+        whose value at the start of training (progress 1.0) is one.
+    """
+    if callable(value):
+        try:
+            start = value(1.0)
+        except Exception as error:
+            raise TypeError(
+                f"learning_rate schedule must be callable as schedule(progress_remaining: float): {error}"
+            ) from error
+        check_positive_real("learning_rate (the schedule's value at progress_remaining=1.0)", start)
+        return value
+    return check_positive_real("learning_rate", value)

@@ -1,0 +1,357 @@
+import warnings
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import obs_as_tensor
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
+from sb3_rsreinforce.common.checks import (
+    check_bool,
+    check_learning_rate,
+    check_positive_int,
+    check_positive_real,
+    check_real,
+)
+
+SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
+
+
+class RSReinforce(OnPolicyAlgorithm):
+    """
+    Risk-sensitive REINFORCE: a Monte Carlo policy gradient for the exponential criterion
+    ``J_beta = E[beta * exp(beta * R(tau))]``.
+
+    Paper: Noorani & Baras, "Risk-sensitive REINFORCE: A Monte Carlo Policy Gradient Algorithm for Exponential
+    Performance Criteria", IEEE CDC 2021, https://arxiv.org/abs/2107.09598
+
+    Each update uses ``n_episodes`` complete episodes collected under the current policy. Every step ``t`` is
+    weighted by ``w_t = beta * exp(beta * R_t)``, ``R_t`` the discounted reward-to-go of its episode (Theorem 1,
+    Eq. 11), and the loss is ``-mean_t(w_t * log pi(a_t | s_t))`` over all steps of the batch. ``beta < 0`` is
+    risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` risk-neutral REINFORCE (``w_t = R_t``).
+
+    Which episodes form a batch: at the start of a rollout every env begins a fresh episode (envs caught inside
+    an episode begun under the previous policy are reset). An episode joins the batch when it *starts*, as long as
+    fewer than ``n_episodes`` have joined, and is then recorded to its end; the rollout ends when all joined
+    episodes have ended. Because an episode's membership is settled before anything about its length is known,
+    the batch is not biased toward short episodes (as "the first ``n_episodes`` to finish" would be). Steps of
+    envs outside the batch are taken, counted in ``num_timesteps`` and shown to callbacks, but not learned from.
+    A time-limit truncation ends an episode like a termination: nothing is bootstrapped.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy). Its value head is not trained.
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral
+    :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0);
+        the progress is clipped at 0, since whole episodes overshoot ``total_timesteps``
+    :param n_episodes: Number of complete episodes per gradient update, counted over all envs
+    :param gamma: Discount factor, in [0, 1]
+    :param ent_coef: Entropy coefficient for the loss calculation
+    :param max_grad_norm: The maximum value for the gradient clipping; None (default) does not clip
+    :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
+        the gradient's direction is unchanged and no finite beta or return overflows)
+    :param episode_step_cap: An episode of the batch still running after this many steps raises a RuntimeError
+        (learning needs complete episodes: wrap endless environments in a TimeLimit)
+    :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
+        instead of action noise exploration (default: False)
+    :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE
+        Default: -1 (only sample at the beginning of the rollout)
+    :param rollout_buffer_class: Rollout buffer class to use (a subclass of ``EpisodeRolloutBuffer``);
+        if ``None``, ``EpisodeRolloutBuffer``.
+    :param rollout_buffer_kwargs: Keyword arguments to pass to the rollout buffer on creation.
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation. Unless they choose another
+        optimizer, the policy uses Adam with ``amsgrad=True`` and ``eps=1e-5`` (see ``_default_optimizer``)
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
+        debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+        Setting it to auto, the code will be run on the GPU if possible.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": ActorCriticPolicy,
+        "CnnPolicy": ActorCriticCnnPolicy,
+        "MultiInputPolicy": MultiInputActorCriticPolicy,
+    }
+    rollout_buffer: EpisodeRolloutBuffer  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str,
+        beta: float = -0.01,
+        learning_rate: float | Schedule = 0.01,
+        n_episodes: int = 10,
+        gamma: float = 0.99,
+        ent_coef: float = 0.0,
+        max_grad_norm: float | None = None,
+        rescale_weights: bool = False,
+        episode_step_cap: int = 100_000,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[EpisodeRolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        # Validate before the base class builds the environment, so that bad input fails fast and clearly.
+        beta = check_real("beta", beta)
+        n_episodes = check_positive_int("n_episodes", n_episodes)
+        rescale_weights = check_bool("rescale_weights", rescale_weights)
+        episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
+        learning_rate = check_learning_rate(learning_rate)
+        if max_grad_norm is not None:
+            max_grad_norm = check_positive_real("max_grad_norm", max_grad_norm)
+        if rollout_buffer_class is not None and not (
+            isinstance(rollout_buffer_class, type) and issubclass(rollout_buffer_class, EpisodeRolloutBuffer)
+        ):
+            raise TypeError(f"rollout_buffer_class must be a subclass of EpisodeRolloutBuffer, got {rollout_buffer_class!r}")
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=1,  # unused: a rollout is n_episodes complete episodes
+            gamma=check_real("gamma", gamma, 0.0, 1.0),
+            gae_lambda=1.0,  # unused: Monte Carlo returns
+            ent_coef=check_real("ent_coef", ent_coef),
+            vf_coef=0.0,  # the value head is not trained
+            max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
+            use_sde=check_bool("use_sde", use_sde),
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,  # type: ignore[arg-type]
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            stats_window_size=check_positive_int("stats_window_size", stats_window_size),
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
+        )
+        self.policy_kwargs = self._default_optimizer(self.policy_kwargs)
+        self.beta = beta
+        self.n_episodes = n_episodes
+        self.rescale_weights = rescale_weights
+        self.episode_step_cap = episode_step_cap
+
+        if self.env is not None:
+            self._warn_about_env(self.env)
+        if _init_setup_model:
+            self._setup_model()
+
+    @staticmethod
+    def _default_optimizer(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+        """
+        Adam with ``amsgrad=True`` (and SB3's ``eps=1e-5``) unless ``policy_kwargs`` chooses another optimizer.
+
+        Without a baseline and with beta < 0 every weight has the same sign, so a batch in which a nearly
+        deterministic policy repeats its favourite action pushes that action down by a tiny, consistent gradient,
+        while the correction comes from rare large gradients (when another action is sampled). Plain Adam's
+        second-moment estimate forgets those rare gradients within ~1/(1 - beta2) updates and then turns the tiny
+        consistent push into full-size steps: the policy leaves the optimum it had learned. AMSGrad keeps the
+        running maximum of the second moment (Reddi et al., "On the Convergence of Adam and Beyond", ICLR 2018,
+        whose counterexample is this rare-large/frequent-small pattern), which removes that drift.
+        Pass ``policy_kwargs=dict(optimizer_kwargs=dict(amsgrad=False))`` for the paper's plain Adam.
+        """
+        optimizer_class = policy_kwargs.get("optimizer_class", th.optim.Adam)
+        if optimizer_class is not th.optim.Adam:
+            return policy_kwargs
+        optimizer_kwargs = {"eps": 1e-5, "amsgrad": True, **(policy_kwargs.get("optimizer_kwargs") or {})}
+        return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
+
+    def _warn_about_env(self, env: VecEnv) -> None:
+        if self.n_episodes % env.num_envs != 0:
+            warnings.warn(
+                f"n_episodes={self.n_episodes} is not a multiple of n_envs={env.num_envs}: some envs will idle at the "
+                "end of each rollout (their steps are taken but not learned from).",
+                UserWarning,
+                stacklevel=3,
+            )
+        if self._vec_normalize_env is not None and self._vec_normalize_env.norm_reward:
+            warnings.warn(
+                "VecNormalize(norm_reward=True) rescales the rewards, which changes what beta means in exp(beta * R). "
+                "Use norm_reward=False with RSReinforce.",
+                UserWarning,
+                stacklevel=3,
+            )
+
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+
+        if self.rollout_buffer_class is None:
+            self.rollout_buffer_class = EpisodeRolloutBuffer  # type: ignore[assignment]
+        self.rollout_buffer = self.rollout_buffer_class(  # type: ignore[misc, assignment]
+            self.observation_space,
+            self.action_space,
+            n_envs=self.n_envs,
+            device=self.device,
+            **self.rollout_buffer_kwargs,
+        )
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
+        )
+        self.policy = self.policy.to(self.device)
+        self._maybe_recommend_cpu()
+
+    def _update_current_progress_remaining(self, num_timesteps: int, total_timesteps: int) -> None:
+        # Whole episodes overshoot total_timesteps: clip so that schedules never see a negative progress.
+        super()._update_current_progress_remaining(num_timesteps, total_timesteps)
+        self._current_progress_remaining = max(0.0, self._current_progress_remaining)
+
+    def collect_rollouts(  # type: ignore[override]
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: EpisodeRolloutBuffer,
+        n_rollout_steps: int = 0,
+    ) -> bool:
+        """
+        Collect ``n_episodes`` complete episodes with the current policy into ``rollout_buffer``
+        (see the class docstring for which episodes form the batch).
+
+        :param env: The training environment
+        :param callback: Callback that will be called at each step
+            (and at the beginning and end of the rollout)
+        :param rollout_buffer: Buffer to fill with the episodes
+        :param n_rollout_steps: Unused (kept for the base class's signature): a rollout is ``n_episodes`` episodes
+        :return: True if the batch was completed, False if a callback stopped the rollout
+        """
+        assert self._last_obs is not None, "No previous observation was provided"
+        self.policy.set_training_mode(False)
+        n_envs = env.num_envs
+        if not np.all(self._last_episode_starts):
+            # Episodes in progress began under an older policy: restart every env, so the batch is on-policy.
+            self._last_obs = env.reset()  # type: ignore[assignment]
+            self._last_episode_starts = np.ones(n_envs, dtype=bool)
+
+        rollout_buffer.reset()
+        recording = np.arange(n_envs) < self.n_episodes  # the first episodes to start join the batch
+        n_joined = int(recording.sum())
+        episode_steps = np.zeros(n_envs, dtype=np.int64)
+        if self.use_sde:
+            self.policy.reset_noise(n_envs)
+
+        callback.on_rollout_start()
+
+        n_steps = 0
+        while recording.any():
+            if self.use_sde and self.sde_sample_freq > 0 and n_steps % self.sde_sample_freq == 0:
+                self.policy.reset_noise(n_envs)
+
+            with th.no_grad():
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                actions = self.policy.get_distribution(obs_tensor).get_actions()
+            actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+
+            clipped_actions = actions
+            if isinstance(self.action_space, spaces.Box):
+                if self.policy.squash_output:
+                    clipped_actions = self.policy.unscale_action(clipped_actions)
+                else:
+                    clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += n_envs
+
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+
+            rollout_buffer.add(self._last_obs, actions, rewards, dones, recording)  # type: ignore[arg-type]
+            episode_steps += recording
+            for idx in np.flatnonzero(dones):  # env idx starts a new episode: does it join the batch?
+                episode_steps[idx] = 0
+                recording[idx] = n_joined < self.n_episodes
+                n_joined += int(recording[idx])
+            if episode_steps.max() >= self.episode_step_cap:
+                idx = int(np.argmax(episode_steps))
+                raise RuntimeError(
+                    f"An episode in env {idx} has run {self.episode_step_cap} steps without ending "
+                    f"(episode_step_cap={self.episode_step_cap}). RSReinforce learns from complete episodes only: "
+                    "wrap the environment in gymnasium.wrappers.TimeLimit, or raise episode_step_cap."
+                )
+
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+
+        rollout_buffer.compute_returns_and_weights(self.gamma, self.beta, self.rescale_weights)
+
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+
+        return True
+
+    def train(self) -> None:
+        """
+        One gradient step on the batch of complete episodes in the rollout buffer:
+        ``loss = -mean_t(w_t * log pi(a_t | s_t)) + ent_coef * entropy_loss``, the mean over all steps of the batch.
+        """
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+
+        batch = self.rollout_buffer.get()
+        distribution = self.policy.get_distribution(batch.observations)
+        log_prob = distribution.log_prob(batch.actions)
+        entropy = distribution.entropy()
+
+        policy_loss = -(batch.weights * log_prob).mean()
+        # Entropy loss favours exploration; approximate it by -log_prob when there is no analytical form
+        entropy_loss = th.mean(log_prob) if entropy is None else -th.mean(entropy)
+        loss = policy_loss + self.ent_coef * entropy_loss
+
+        self.policy.optimizer.zero_grad()
+        loss.backward()
+        max_norm = float("inf") if self.max_grad_norm is None else self.max_grad_norm
+        grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), max_norm)
+        self.policy.optimizer.step()
+
+        self._n_updates += 1
+        weights = self.rollout_buffer.weights
+        assert weights is not None
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/policy_loss", policy_loss.item())
+        self.logger.record("train/entropy_loss", entropy_loss.item())
+        self.logger.record("train/grad_norm", grad_norm.item())
+        self.logger.record("train/n_episodes", len(self.rollout_buffer.episode_lengths))  # type: ignore[arg-type]
+        self.logger.record("train/beta", self.beta)
+        self.logger.record("train/weight_mean", float(np.mean(weights)))
+        self.logger.record("train/weight_std", float(np.std(weights)))
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+
+    def learn(
+        self: SelfRSReinforce,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "RSReinforce",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRSReinforce:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -1,0 +1,240 @@
+"""What an SB3 user expects of an SB3 algorithm: validation, save/load, continued learning, schedules, spaces."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
+
+
+def test_package_exports():
+    assert isinstance(__version__, str) and __version__.count(".") == 2
+    assert RSReinforce.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"beta": True}, TypeError, "beta must be a finite real number"),
+        ({"beta": "0.1"}, TypeError, "beta must be a finite real number"),
+        ({"beta": None}, TypeError, "beta"),
+        ({"beta": math.nan}, ValueError, "beta must be a finite real number"),
+        ({"beta": math.inf}, ValueError, "beta"),
+        ({"beta": -math.inf}, ValueError, "beta"),
+        ({"n_episodes": 0}, ValueError, r"n_episodes must be a positive integer \(>= 1\)"),
+        ({"n_episodes": -3}, ValueError, "n_episodes"),
+        ({"n_episodes": 2.5}, TypeError, "n_episodes must be a positive integer"),
+        ({"n_episodes": True}, TypeError, "n_episodes"),
+        ({"gamma": -0.1}, ValueError, r"gamma must be in \[0.0, 1.0\]"),
+        ({"gamma": 1.5}, ValueError, "gamma"),
+        ({"gamma": math.nan}, ValueError, "gamma"),
+        ({"learning_rate": 0.0}, ValueError, "learning_rate must be a finite real number > 0"),
+        ({"learning_rate": -0.01}, ValueError, "learning_rate"),
+        ({"learning_rate": math.nan}, ValueError, "learning_rate"),
+        ({"learning_rate": "fast"}, TypeError, "learning_rate"),
+        ({"learning_rate": lambda progress: -0.01}, ValueError, "learning_rate"),
+        ({"max_grad_norm": 0.0}, ValueError, "max_grad_norm"),
+        ({"ent_coef": math.inf}, ValueError, "ent_coef"),
+        ({"rescale_weights": "yes"}, TypeError, "rescale_weights must be True or False"),
+        ({"episode_step_cap": 0}, ValueError, "episode_step_cap"),
+        ({"rollout_buffer_class": dict}, TypeError, "rollout_buffer_class"),
+    ],
+)
+def test_bad_input_raises_at_construction(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        RSReinforce("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+def test_numpy_numbers_are_accepted():
+    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=np.float32(-0.5), n_episodes=np.int64(3), gamma=np.float64(1.0))
+    assert model.beta == -0.5 and type(model.beta) is float
+    assert model.n_episodes == 3 and type(model.n_episodes) is int
+
+
+def test_save_load_round_trips_parameters_and_predictions(tmp_path):
+    model = RSReinforce(
+        "MlpPolicy",
+        "CartPole-v1",
+        beta=0.03,
+        learning_rate=0.005,
+        n_episodes=3,
+        gamma=0.95,
+        ent_coef=0.01,
+        max_grad_norm=2.0,
+        rescale_weights=True,
+        episode_step_cap=1000,
+        stats_window_size=7,
+        policy_kwargs={"net_arch": [8]},
+        seed=3,
+    )
+    model.learn(300)
+    model.save(tmp_path / "model.zip")
+    loaded = RSReinforce.load(tmp_path / "model.zip", env=make_vec_env("CartPole-v1", n_envs=1))
+    for name in ("beta", "n_episodes", "gamma", "ent_coef", "max_grad_norm", "rescale_weights", "episode_step_cap"):
+        assert getattr(loaded, name) == getattr(model, name), name
+    assert loaded._stats_window_size == 7 and loaded.num_timesteps == model.num_timesteps
+    assert loaded.policy_kwargs["net_arch"] == [8]
+    assert loaded.policy.optimizer.defaults["amsgrad"] is True
+
+    observations = np.random.default_rng(0).uniform(-0.2, 0.2, size=(64, 4)).astype(np.float32)
+    actions, _ = model.predict(observations, deterministic=True)
+    loaded_actions, _ = loaded.predict(observations, deterministic=True)
+    np.testing.assert_array_equal(actions, loaded_actions)
+    for p, q in zip(model.policy.parameters(), loaded.policy.parameters(), strict=True):
+        assert th.equal(p, q)
+    # The optimizer state travels too, so that continued training is the same training.
+    assert loaded.policy.optimizer.state_dict()["state"].keys() == model.policy.optimizer.state_dict()["state"].keys()
+
+    before = [p.clone() for p in loaded.policy.parameters()]
+    loaded.learn(300, reset_num_timesteps=False)
+    assert loaded.num_timesteps >= model.num_timesteps + 300
+    assert any(not th.equal(p, q) for p, q in zip(before, loaded.policy.parameters(), strict=True))
+
+
+def test_continued_learning_keeps_counting():
+    model = RSReinforce("MlpPolicy", KnownRewardEnv(), n_episodes=2, seed=0)
+    model.learn(30)
+    steps, updates = model.num_timesteps, model._n_updates
+    model.learn(30, reset_num_timesteps=False)
+    assert model.num_timesteps == steps + 30 and model._n_updates == 2 * updates
+    model.learn(30)  # a fresh count
+    assert model.num_timesteps == 30
+
+
+def test_set_env_then_learn():
+    model = RSReinforce("MlpPolicy", KnownRewardEnv(), n_episodes=2, seed=0)
+    model.learn(12)
+    model.set_env(KnownRewardEnv((5.0, 5.0, 5.0)))
+    model.learn(12, reset_num_timesteps=False)
+    assert model.rollout_buffer.returns[-1] == 5.0 and model.num_timesteps == 24
+
+
+class LearningRateRecorder(BaseCallback):
+    def __init__(self):
+        super().__init__()
+        self.rates: list[float] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:  # after the previous update
+        if self.model._n_updates:
+            self.rates.append(self.model.policy.optimizer.param_groups[0]["lr"])
+
+    def _on_training_end(self) -> None:
+        self.rates.append(self.model.policy.optimizer.param_groups[0]["lr"])
+
+
+def test_learning_rate_schedule_never_turns_negative_when_episodes_overshoot():
+    # 7-step episodes, 2 per update: 14 steps per update, never a divisor of 100.
+    model = RSReinforce("MlpPolicy", KnownRewardEnv((1.0,) * 7), learning_rate=lambda progress: 0.01 * progress, n_episodes=2)
+    recorder = LearningRateRecorder()
+    model.learn(100, callback=recorder)
+    assert model.num_timesteps == 112
+    assert len(recorder.rates) == 8
+    assert all(rate >= 0 for rate in recorder.rates) and recorder.rates[-1] == 0.0
+    assert recorder.rates[0] == pytest.approx(0.01 * (1 - 14 / 100))
+
+
+def test_progress_bar(capsys):
+    pytest.importorskip("tqdm")
+    pytest.importorskip("rich")
+    RSReinforce("MlpPolicy", KnownRewardEnv(), n_episodes=2).learn(60, progress_bar=True)
+    out = capsys.readouterr().out
+    assert "60/60" in out or "100%" in out
+
+
+def test_overflow_raises_a_clear_error_unless_weights_are_rescaled():
+    env = KnownRewardEnv((50.0, 50.0))  # beta * R_0 = 99.5 > 88.7: exp overflows float32
+    with pytest.raises(ExponentialWeightError, match=r"beta=1.0.*max \|beta \* R_t\| = 99.5.*rescale_weights=True"):
+        RSReinforce("MlpPolicy", env, beta=1.0, n_episodes=2).learn(4)
+    model = RSReinforce("MlpPolicy", env, beta=1.0, n_episodes=2, rescale_weights=True)
+    model.learn(40)
+    np.testing.assert_allclose(model.rollout_buffer.weights, [1.0, np.exp(50.0 - 99.5)] * 2, rtol=1e-12)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_vecnormalize_reward_normalisation_is_warned_about():
+    env = VecNormalize(make_vec_env("CartPole-v1", n_envs=2), norm_obs=True, norm_reward=True)
+    with pytest.warns(UserWarning, match="norm_reward"):
+        RSReinforce("MlpPolicy", env, n_episodes=2)
+    obs_normalised = VecNormalize(make_vec_env("CartPole-v1", n_envs=2), norm_obs=True, norm_reward=False)
+    RSReinforce("MlpPolicy", obs_normalised, n_episodes=2, seed=0).learn(500)
+    assert obs_normalised.obs_rms.count > 500  # statistics were updated on every step
+
+
+def test_n_episodes_not_a_multiple_of_n_envs_is_warned_about():
+    with pytest.warns(UserWarning, match="not a multiple of n_envs"):
+        RSReinforce("MlpPolicy", make_vec_env("CartPole-v1", n_envs=4), n_episodes=10)
+
+
+def _learned_action(model, obs=None):
+    obs = np.ones((1, 1), dtype=np.float32) if obs is None else obs
+    return model.predict(obs, deterministic=True)[0][0]
+
+
+def _target_distance(a):
+    return -np.abs(a - np.array([0.5, -0.5])).sum()
+
+
+@pytest.mark.parametrize(
+    ("action_space", "reward_fn", "best", "kwargs"),
+    [
+        (spaces.Discrete(3), lambda a: float(a == 2), 2, {}),
+        (spaces.MultiDiscrete([3, 2]), lambda a: float(a[0] == 1) + float(a[1] == 0), [1, 0], {}),
+        (spaces.MultiBinary(3), lambda a: float(np.sum(a == np.array([1, 0, 1]))), [1, 0, 1], {}),
+        # Continuous actions: risk-neutral (a risk-averse Gaussian policy also trades mean for spread), and bounds
+        # wide enough that clipping does not flatten the reward.
+        (spaces.Box(-10, 10, shape=(2,)), _target_distance, [0.5, -0.5], {"beta": 0.0, "total": 6000}),
+        (
+            spaces.Box(-10, 10, shape=(2,)),
+            _target_distance,
+            [0.5, -0.5],
+            {"beta": 0.0, "total": 6000, "use_sde": True, "learning_rate": 1e-3, "policy_kwargs": {"log_std_init": -2.0}},
+        ),
+    ],
+    ids=["Discrete", "MultiDiscrete", "MultiBinary", "Box", "Box-gSDE"],
+)
+def test_every_action_space_learns_its_best_action(action_space, reward_fn, best, kwargs):
+    kwargs = {"beta": -1.0, **kwargs}
+    total = kwargs.pop("total", 3000)
+    model = RSReinforce("MlpPolicy", OneStepEnv(action_space, reward_fn), n_episodes=10, seed=0, **kwargs)
+    model.learn(total)
+    learned = _learned_action(model)
+    if isinstance(action_space, spaces.Box):
+        np.testing.assert_allclose(learned, best, atol=0.25)
+    else:
+        np.testing.assert_array_equal(learned, best)
+
+
+@pytest.mark.parametrize(("kind", "policy"), [("dict", "MultiInputPolicy"), ("image", "CnnPolicy")])
+def test_observation_spaces_the_policy_must_read(kind, policy):
+    # The reward is 1 for the action equal to a cue shown in the observation: only a policy that reads it wins.
+    kwargs = {"features_extractor_kwargs": {"features_dim": 16}} if kind == "image" else {}
+    env = make_vec_env(CueEnv, n_envs=2, seed=0, env_kwargs={"kind": kind})
+    model = RSReinforce(policy, env, beta=-1.0, n_episodes=10, seed=0, policy_kwargs=kwargs)
+    model.learn(3000 if kind == "dict" else 2000)
+    rewards = [info["r"] for info in model.ep_info_buffer]
+    assert np.mean(rewards[-50:]) > 0.9
+    probe = CueEnv(kind)
+    for cue in (0, 1):
+        probe.cue = cue
+        obs = probe._obs()
+        obs = {k: np.array([v]) for k, v in obs.items()} if kind == "dict" else np.transpose(obs, (2, 0, 1))[None]
+        assert model.predict(obs, deterministic=True)[0][0] == cue
+
+
+def test_gym_id_and_policy_class_are_accepted():
+    model = RSReinforce(MlpPolicy, "CartPole-v1", n_episodes=1, seed=0)
+    assert isinstance(model.env.observation_space, spaces.Box)
+    assert model.learn(50).num_timesteps >= 50
+    assert gym.spec("CartPole-v1").max_episode_steps == 500

@@ -1,0 +1,77 @@
+"""Learning tests: fixed seeds, small budgets, thresholds with margin."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce.envs import RiskyChoiceEnv
+
+
+class SafeProbability(BaseCallback):
+    """P(safe action) of the current policy before every rollout."""
+
+    def __init__(self):
+        super().__init__()
+        self.history: list[float] = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        with th.no_grad():
+            distribution = self.model.policy.get_distribution(th.ones((1, 1)))
+        self.history.append(float(distribution.distribution.probs[0, RiskyChoiceEnv.SAFE]))
+
+
+def train_risky_choice(beta: float, seed: int, updates: int) -> tuple[RSReinforce, np.ndarray]:
+    model = RSReinforce("MlpPolicy", RiskyChoiceEnv(), beta=beta, seed=seed)
+    recorder = SafeProbability()
+    model.learn(updates * model.n_episodes, callback=recorder)
+    return model, np.array(recorder.history)
+
+
+def test_risky_choice_env_certainty_equivalents():
+    env = RiskyChoiceEnv()
+    assert env.certainty_equivalents(0.0) == (1.0, pytest.approx(1.2))
+    safe, risky = env.certainty_equivalents(-1.0)
+    assert safe == 1.0 and risky == pytest.approx(-np.log(0.5 + 0.5 * np.exp(-2.4)))
+    assert env.certainty_equivalents(-1.0)[1] < 1.0 < env.certainty_equivalents(-0.1)[1]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize(
+    ("beta", "expected"), [(-1.0, RiskyChoiceEnv.SAFE), (0.0, RiskyChoiceEnv.RISKY), (0.5, RiskyChoiceEnv.RISKY)]
+)
+def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected, seed):
+    # Gamble: 0 or 2.4 with probability 1/2 (mean 1.2); sure reward: 1. Certainty equivalent of the gamble
+    # at beta = -1: 0.61 < 1, so the exponential criterion prefers the sure reward; at beta >= 0 the gamble.
+    model, p_safe = train_risky_choice(beta, seed, updates=300)
+    p_expected = p_safe if expected == RiskyChoiceEnv.SAFE else 1 - p_safe
+    assert p_expected[-1] > 0.95
+    assert model.predict(np.ones((1, 1), dtype=np.float32), deterministic=True)[0][0] == expected
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
+    # The failure mode of plain Adam with same-sign weights: after converging, the policy drifts off its arm
+    # (seed 3 did so within 1000 updates in benchmarks/bandit_stability.py). With the defaults it stays.
+    _, p_safe = train_risky_choice(-1.0, seed, updates=1000)
+    assert p_safe[300:].min() > 0.9
+
+
+def test_learns_cartpole():
+    # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01.
+    returns = []
+    for seed in range(3):
+        model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=seed, device="cpu")
+        model.learn(95_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
+        assert model.num_timesteps <= 100_000
+        eval_env = make_vec_env("CartPole-v1", n_envs=1, seed=1000 + seed)
+        mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=20, deterministic=True)
+        returns.append(mean_return)
+        print(f"CartPole-v1 seed {seed}: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
+    assert np.median(returns) >= 195, returns
