@@ -149,13 +149,10 @@ class EpisodeRolloutBuffer:
         # np.nonzero on the (n_envs, rows) view lists env 0's steps in time order, then env 1's, ...
         env_index, row_index = np.nonzero(self._recorded[: self.pos].T)
         dones = self._dones[row_index, env_index]
+        last_step_of_each_env = np.flatnonzero(np.diff(env_index, append=-1))
+        if len(dones) == 0 or not np.all(dones[last_step_of_each_env]):
+            raise RuntimeError("the rollout buffer holds no episode, or an env's recorded steps end inside an episode")
         episode_ends = np.flatnonzero(dones)
-        if len(row_index) == 0 or len(episode_ends) == 0 or episode_ends[-1] != len(dones) - 1:
-            raise RuntimeError("the rollout buffer holds no complete episode, or ends inside one")
-        for env in np.unique(env_index):
-            last = np.flatnonzero(env_index == env)[-1]
-            if not dones[last]:
-                raise RuntimeError(f"the recorded steps of env {env} end inside an episode")
         if isinstance(self._observations, dict):
             self.observations = {key: value[row_index, env_index] for key, value in self._observations.items()}
         else:
