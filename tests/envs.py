@@ -116,3 +116,17 @@ class CueEnv(Env):
     def step(self, action):
         reward = float(int(action) == self.cue)
         return self._obs(), reward, True, False, {}
+
+
+class AlternatingEnv(KnownRewardEnv):
+    """Like KnownRewardEnv, but successive episodes pay ``rewards`` and ``other_rewards`` in turn (two lengths)."""
+
+    def __init__(self, rewards: tuple[float, ...] = (1.0, 2.0, 3.0), other_rewards: tuple[float, ...] = (4.0,)):
+        super().__init__(rewards)
+        self.schedules = (self.rewards, tuple(float(r) for r in other_rewards))
+        self.episodes = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self.rewards = self.schedules[self.episodes % 2]
+        self.episodes += 1
+        return super().reset(seed=seed, options=options)

@@ -8,7 +8,7 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.utils import get_device, obs_as_tensor
 
-from sb3_rsreinforce.common.maths import exponential_weights, reward_to_go
+from sb3_rsreinforce.common.maths import step_weights
 
 NumpyObs = np.ndarray | dict[str, np.ndarray]
 TensorObs = th.Tensor | dict[str, th.Tensor]
@@ -20,6 +20,11 @@ class EpisodeBatch(NamedTuple):
     observations: TensorObs
     actions: th.Tensor
     weights: th.Tensor
+    """``w_t`` less the constant baseline, rescaled if asked (the learned baseline is subtracted in ``train``)."""
+    step_factors: th.Tensor
+    """``c_t * d_t``: the loss normalisation times ``gamma^t`` (or 1), the factor of step t's policy term."""
+    coefficients: th.Tensor
+    """``c_t``: the loss normalisation alone (for the value and entropy terms)."""
 
 
 def _obs_dtype(space: spaces.Space) -> np.dtype:
@@ -88,6 +93,9 @@ class EpisodeRolloutBuffer:
         self.episode_lengths: np.ndarray | None = None
         self.returns: np.ndarray | None = None
         self.weights: np.ndarray | None = None
+        self.discounts: np.ndarray | None = None
+        self.coefficients: np.ndarray | None = None
+        self.log_scale = 0.0
 
     def _grow(self) -> None:
         new_capacity = 2 * self.capacity
@@ -137,14 +145,20 @@ class EpisodeRolloutBuffer:
         """Number of steps in the batch (recorded steps of all envs)."""
         return int(self._recorded[: self.pos].sum())
 
-    def compute_returns_and_weights(self, gamma: float, beta: float, rescale_weights: bool = False) -> None:
+    def compute_returns_and_weights(
+        self,
+        gamma: float,
+        beta: float,
+        rescale_weights: bool = False,
+        estimator: str = "reward_to_go",
+        baseline: float = 0.0,
+        gamma_t: bool = False,
+        loss_normalization: str = "step",
+    ) -> None:
         """
         Gather the recorded steps into a flat batch of complete episodes and compute, for every step,
-        the reward-to-go ``returns`` and the exponential ``weights``.
-
-        :param gamma: discount factor
-        :param beta: risk parameter
-        :param rescale_weights: divide the batch's weights by their largest magnitude
+        the return inside the exponential (``returns``), the weight (``weights``), the ``discounts`` and the loss
+        ``coefficients`` (see :func:`sb3_rsreinforce.common.maths.step_weights` for the parameters).
         """
         # np.nonzero on the (n_envs, rows) view lists env 0's steps in time order, then env 1's, ...
         env_index, row_index = np.nonzero(self._recorded[: self.pos].T)
@@ -160,8 +174,17 @@ class EpisodeRolloutBuffer:
         self.actions = self._actions[row_index, env_index]
         self.rewards = self._rewards[row_index, env_index]
         self.episode_lengths = np.diff(episode_ends, prepend=-1)
-        self.returns = reward_to_go(self.rewards, self.episode_lengths, gamma)
-        self.weights = exponential_weights(self.returns, beta, rescale=rescale_weights)
+        self.returns, self.weights, self.discounts, self.coefficients, self.log_scale = step_weights(
+            self.rewards,
+            self.episode_lengths,
+            gamma=gamma,
+            beta=beta,
+            estimator=estimator,
+            baseline=baseline,
+            rescale=rescale_weights,
+            gamma_t=gamma_t,
+            normalization=loss_normalization,
+        )
 
     def get(self) -> EpisodeBatch:
         """
@@ -170,6 +193,7 @@ class EpisodeRolloutBuffer:
         if self.weights is None:
             raise RuntimeError("call compute_returns_and_weights() before get()")
         assert self.observations is not None and self.actions is not None
+        assert self.discounts is not None and self.coefficients is not None
         actions = th.as_tensor(self.actions, device=self.device)
         if isinstance(self.action_space, spaces.Discrete):
             actions = actions.long().flatten()
@@ -177,4 +201,6 @@ class EpisodeRolloutBuffer:
             observations=obs_as_tensor(self.observations, self.device),
             actions=actions,
             weights=th.as_tensor(self.weights, dtype=th.float32, device=self.device),
+            step_factors=th.as_tensor(self.coefficients * self.discounts, dtype=th.float32, device=self.device),
+            coefficients=th.as_tensor(self.coefficients, dtype=th.float32, device=self.device),
         )

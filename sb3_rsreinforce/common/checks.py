@@ -65,3 +65,24 @@ def check_learning_rate(value: Any) -> float | Callable[[float], float]:
         check_positive_real("learning_rate (the schedule's value at progress_remaining=1.0)", start)
         return value
     return check_positive_real("learning_rate", value)
+
+
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    """:return: ``value`` if it is one of the strings ``choices``"""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(repr(c) for c in choices)}; got {value!r}")
+    return value
+
+
+def check_baseline(value: Any) -> str | float | None:
+    """
+    :return: ``None`` (no baseline; ``"none"`` is accepted for YAML files), ``"value"`` (a learned state-value
+        baseline), or a finite float (a constant baseline)
+    """
+    if value is None or value == "none":
+        return None
+    if value == "value":
+        return "value"
+    if isinstance(value, str) or isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"baseline must be None, 'none', 'value' or a finite real number (a constant); got {value!r}")
+    return check_real("baseline", value)

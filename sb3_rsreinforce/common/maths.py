@@ -8,13 +8,23 @@ All results are float64, whatever the input dtype.
 Notation (Noorani & Baras, CDC 2021):
 
 - reward-to-go ``R_t = sum_{t' >= t} gamma^(t' - t) r_t'`` (within the step's own episode);
+- episode return ``R(tau) = sum_t gamma^t r_t`` (the reward-to-go of the episode's first step);
 - exponential weight ``w_t = beta * exp(beta * R_t)`` (Theorem 1, Eq. 11), the quantity that
-  replaces the return (or advantage) in the policy-gradient loss.
+  replaces the return (or advantage) in the policy-gradient loss, or ``beta * exp(beta * R(tau))`` for every step
+  (Eq. 15), the exact gradient of ``E[beta * exp(beta * R(tau))]``.
+
+The loss of a batch is ``-sum_t c_t * d_t * (w_t - b(s_t)) * log pi(a_t | s_t)``: ``c_t`` the loss normalisation
+(:func:`loss_coefficients`), ``d_t`` 1 or ``gamma^t`` (Algorithm 1, line 8), ``b`` a baseline.
+:func:`step_weights` computes everything but a learned baseline.
 """
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
+
+ESTIMATORS = ("reward_to_go", "episode")
+LOSS_NORMALIZATIONS = ("step", "episode")
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -69,6 +79,19 @@ def log_abs_weights(returns: np.ndarray, beta: float) -> np.ndarray:
     return beta * np.asarray(returns, dtype=np.float64) + np.log(abs(beta))
 
 
+def weight_log_scale(returns: np.ndarray, beta: float) -> float:
+    """
+    ``log max |w|`` over a batch, computed without forming the weights (0.0 when every weight is 0).
+
+    :param returns: returns ``R``, any shape, non-empty
+    :param beta: risk parameter
+    """
+    if beta == 0:
+        largest = float(np.max(np.abs(returns)))
+        return float(np.log(largest)) if largest > 0 else 0.0
+    return float(np.max(log_abs_weights(returns, beta)))
+
+
 def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False) -> np.ndarray:
     """
     The exponential transform of the returns that replaces the advantage.
@@ -100,16 +123,11 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False)
     if not np.all(np.isfinite(returns)):
         raise ExponentialWeightError(f"non-finite returns in the batch (beta={beta}): check the environment's rewards")
     if beta == 0:
-        weights = returns.copy()
-        if rescale:
-            largest = np.max(np.abs(weights))
-            if largest > 0:
-                weights /= largest
-        return weights
+        return returns / np.exp(weight_log_scale(returns, beta)) if rescale else returns.copy()
 
     log_abs = log_abs_weights(returns, beta)
     if rescale:
-        log_abs = log_abs - np.max(log_abs)
+        log_abs = log_abs - weight_log_scale(returns, beta)
     with np.errstate(over="ignore", under="ignore"):
         weights = np.sign(beta) * np.exp(log_abs)
     if not rescale:
@@ -123,3 +141,103 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False)
                 f"magnitude, or use a smaller |beta|."
             )
     return weights
+
+
+def episode_starts(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
+    """:return: the index of each episode's first step in the flat batch"""
+    lengths = np.asarray(episode_lengths, dtype=np.int64)
+    return np.cumsum(lengths) - lengths
+
+
+def step_index(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
+    """:return: ``t``, the position of every step inside its own episode (0 at each episode's start)"""
+    lengths = np.asarray(episode_lengths, dtype=np.int64)
+    return np.arange(int(lengths.sum())) - np.repeat(episode_starts(lengths), lengths)
+
+
+def episode_returns(rewards: np.ndarray, episode_lengths: Sequence[int] | np.ndarray, gamma: float) -> np.ndarray:
+    """
+    :return: for every step, the discounted return ``R(tau) = sum_t gamma^t r_t`` of its whole episode
+    """
+    lengths = _check_lengths(len(np.asarray(rewards).reshape(-1)), episode_lengths)
+    return np.repeat(reward_to_go(rewards, lengths, gamma)[episode_starts(lengths)], lengths)
+
+
+def loss_coefficients(episode_lengths: Sequence[int] | np.ndarray, normalization: str = "step") -> np.ndarray:
+    """
+    The factor ``c_t`` of each step's term in the loss ``-sum_t c_t * weight_t * log pi(a_t | s_t)``.
+
+    - ``"step"``: ``c_t = 1 / N``, the mean over all ``N`` steps of the batch (long episodes weigh more);
+    - ``"episode"``: ``c_t = 1 / (E * T_e)``, the mean over each episode's ``T_e`` steps, averaged over the ``E``
+      episodes (every episode weighs the same, as in the authors' code).
+
+    :param episode_lengths: the batch's episode lengths
+    :param normalization: ``"step"`` or ``"episode"``
+    :return: float64 array, one per step, summing to 1
+    """
+    lengths = np.asarray(episode_lengths, dtype=np.int64)
+    if normalization == "step":
+        return np.full(int(lengths.sum()), 1.0 / lengths.sum())
+    if normalization == "episode":
+        return np.repeat(1.0 / (len(lengths) * lengths), lengths)
+    raise ValueError(f"normalization must be one of {LOSS_NORMALIZATIONS}, got {normalization!r}")
+
+
+class StepWeights(NamedTuple):
+    """Everything a batch's loss needs per step, but a learned baseline."""
+
+    returns: np.ndarray
+    """The return inside the exponential: ``R_t`` (``"reward_to_go"``) or ``R(tau)`` (``"episode"``)."""
+    weights: np.ndarray
+    """``w_t`` minus the constant baseline, divided by ``exp(log_scale)``."""
+    discounts: np.ndarray
+    """``gamma^t`` with ``gamma_t=True``, else 1."""
+    coefficients: np.ndarray
+    """The loss normalisation ``c_t``."""
+    log_scale: float
+    """``log`` of the positive factor the weights were divided by (0.0 without rescaling)."""
+
+
+def step_weights(
+    rewards: np.ndarray,
+    episode_lengths: Sequence[int] | np.ndarray,
+    gamma: float,
+    beta: float,
+    estimator: str = "reward_to_go",
+    baseline: float = 0.0,
+    rescale: bool = False,
+    gamma_t: bool = False,
+    normalization: str = "step",
+) -> StepWeights:
+    """
+    The per-step weights of a batch of complete episodes.
+
+    ``weights = (w_t - baseline) / exp(log_scale)`` with ``w_t = beta * exp(beta * R)`` (``R = R_t`` for the
+    paper's reward-to-go estimator, Eq. 11; ``R = R(tau)`` for the whole-episode estimator, Eq. 15) or ``w_t = R``
+    at ``beta == 0``. With ``rescale``, ``exp(log_scale)`` is the batch's largest ``|w_t|`` (before the baseline),
+    so the constant baseline is taken in the weights' own units and divided by the same factor.
+
+    :param rewards: rewards of the batch's steps, episodes one after the other
+    :param episode_lengths: the episodes' lengths
+    :param gamma: discount factor
+    :param beta: risk parameter
+    :param estimator: ``"reward_to_go"`` or ``"episode"``
+    :param baseline: a constant subtracted from every ``w_t``
+    :param rescale: divide by the batch's largest ``|w_t|``
+    :param gamma_t: discount step ``t``'s term by ``gamma^t`` (Algorithm 1, line 8)
+    :param normalization: loss normalisation, see :func:`loss_coefficients`
+    """
+    lengths = _check_lengths(len(np.asarray(rewards).reshape(-1)), episode_lengths)
+    if estimator == "reward_to_go":
+        returns = reward_to_go(rewards, lengths, gamma)
+    elif estimator == "episode":
+        returns = episode_returns(rewards, lengths, gamma)
+    else:
+        raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    weights = exponential_weights(returns, beta, rescale=rescale)
+    log_scale = weight_log_scale(returns, beta) if rescale else 0.0
+    if baseline != 0:
+        with np.errstate(under="ignore"):
+            weights = weights - np.sign(baseline) * np.exp(np.log(abs(baseline)) - log_scale)
+    discounts = gamma ** step_index(lengths).astype(np.float64) if gamma_t else np.ones(len(returns))
+    return StepWeights(returns, weights, discounts, loss_coefficients(lengths, normalization), log_scale)

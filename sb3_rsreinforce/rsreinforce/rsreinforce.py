@@ -13,12 +13,15 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
 from sb3_rsreinforce.common.checks import (
+    check_baseline,
     check_bool,
+    check_choice,
     check_learning_rate,
     check_positive_int,
     check_positive_real,
     check_real,
 )
+from sb3_rsreinforce.common.maths import ESTIMATORS, LOSS_NORMALIZATIONS
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
 
@@ -31,10 +34,12 @@ class RSReinforce(OnPolicyAlgorithm):
     Paper: Noorani & Baras, "Risk-sensitive REINFORCE: A Monte Carlo Policy Gradient Algorithm for Exponential
     Performance Criteria", IEEE CDC 2021, https://arxiv.org/abs/2107.09598
 
-    Each update uses ``n_episodes`` complete episodes collected under the current policy. Every step ``t`` is
-    weighted by ``w_t = beta * exp(beta * R_t)``, ``R_t`` the discounted reward-to-go of its episode (Theorem 1,
-    Eq. 11), and the loss is ``-mean_t(w_t * log pi(a_t | s_t))`` over all steps of the batch. ``beta < 0`` is
-    risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` risk-neutral REINFORCE (``w_t = R_t``).
+    Each update uses ``n_episodes`` complete episodes collected under the current policy. By default every step
+    ``t`` is weighted by ``w_t = beta * exp(beta * R_t)``, ``R_t`` the discounted reward-to-go of its episode
+    (Theorem 1, Eq. 11), and the loss is ``-mean_t(w_t * log pi(a_t | s_t))`` over all steps of the batch.
+    ``beta < 0`` is risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` risk-neutral REINFORCE (``w_t = R_t``).
+    In general the loss is ``-sum_t c_t * d_t * (w_t - b(s_t)) * log pi(a_t | s_t)``, with the estimator, the
+    baseline ``b``, the discount ``d_t`` and the normalisation ``c_t`` chosen by the parameters below.
 
     Which episodes form a batch: at the start of a rollout every env begins a fresh episode (envs caught inside
     an episode begun under the previous policy are reset). An episode joins the batch when it *starts*, as long as
@@ -44,13 +49,26 @@ class RSReinforce(OnPolicyAlgorithm):
     envs outside the batch are taken, counted in ``num_timesteps`` and shown to callbacks, but not learned from.
     A time-limit truncation ends an episode like a termination: nothing is bootstrapped.
 
-    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy). Its value head is not trained.
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy). Its value head is trained only
+        with ``baseline="value"``.
     :param env: The environment to learn from (if registered in Gym, can be str)
     :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0);
         the progress is clipped at 0, since whole episodes overshoot ``total_timesteps``
     :param n_episodes: Number of complete episodes per gradient update, counted over all envs
     :param gamma: Discount factor, in [0, 1]
+    :param estimator: ``"reward_to_go"`` (default, the paper's Eq. 11: ``w_t = beta * exp(beta * R_t)``) or
+        ``"episode"`` (Eq. 15: every step weighted by ``beta * exp(beta * R(tau))``, ``R(tau)`` the discounted return
+        from t = 0; the unbiased gradient of ``J_beta``)
+    :param baseline: ``None`` (default, no baseline), ``"value"`` (a state-value baseline: SB3's value head, fitted
+        by MSE to the weights ``w_t`` and subtracted from them; a separate network through ``net_arch``) or a float
+        (a constant subtracted from every ``w_t``: ``beta=0.0, baseline=100.0`` is REINFORCE with the constant
+        baseline ``-1/beta`` of ``beta = -0.01``). With ``rescale_weights`` both are taken in the rescaled weights'
+        units.
+    :param vf_coef: Value function coefficient for the loss calculation (with ``baseline="value"``)
+    :param gamma_t_weighting: Multiply step t's term by ``gamma^t`` (Algorithm 1, line 8); off by default
+    :param loss_normalization: ``"step"`` (default: the mean over all steps of the batch) or ``"episode"`` (the mean
+        over each episode's steps, averaged over the episodes, as in the authors' code)
     :param ent_coef: Entropy coefficient for the loss calculation
     :param max_grad_norm: The maximum value for the gradient clipping; None (default) does not clip
     :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
@@ -92,6 +110,11 @@ class RSReinforce(OnPolicyAlgorithm):
         learning_rate: float | Schedule = 0.01,
         n_episodes: int = 10,
         gamma: float = 0.99,
+        estimator: str = "reward_to_go",
+        baseline: str | float | None = None,
+        vf_coef: float = 0.5,
+        gamma_t_weighting: bool = False,
+        loss_normalization: str = "step",
         ent_coef: float = 0.0,
         max_grad_norm: float | None = None,
         rescale_weights: bool = False,
@@ -113,6 +136,10 @@ class RSReinforce(OnPolicyAlgorithm):
         n_episodes = check_positive_int("n_episodes", n_episodes)
         rescale_weights = check_bool("rescale_weights", rescale_weights)
         episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
+        estimator = check_choice("estimator", estimator, ESTIMATORS)
+        baseline = check_baseline(baseline)
+        gamma_t_weighting = check_bool("gamma_t_weighting", gamma_t_weighting)
+        loss_normalization = check_choice("loss_normalization", loss_normalization, LOSS_NORMALIZATIONS)
         learning_rate = check_learning_rate(learning_rate)
         if max_grad_norm is not None:
             max_grad_norm = check_positive_real("max_grad_norm", max_grad_norm)
@@ -128,7 +155,7 @@ class RSReinforce(OnPolicyAlgorithm):
             gamma=check_real("gamma", gamma, 0.0, 1.0),
             gae_lambda=1.0,  # unused: Monte Carlo returns
             ent_coef=check_real("ent_coef", ent_coef),
-            vf_coef=0.0,  # the value head is not trained
+            vf_coef=check_real("vf_coef", vf_coef, 0.0),
             max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
             use_sde=check_bool("use_sde", use_sde),
             sde_sample_freq=sde_sample_freq,
@@ -148,6 +175,10 @@ class RSReinforce(OnPolicyAlgorithm):
         self.n_episodes = n_episodes
         self.rescale_weights = rescale_weights
         self.episode_step_cap = episode_step_cap
+        self.estimator = estimator
+        self.baseline = baseline
+        self.gamma_t_weighting = gamma_t_weighting
+        self.loss_normalization = loss_normalization
 
         if self.env is not None:
             self._warn_about_env(self.env)
@@ -293,7 +324,15 @@ class RSReinforce(OnPolicyAlgorithm):
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
 
-        rollout_buffer.compute_returns_and_weights(self.gamma, self.beta, self.rescale_weights)
+        rollout_buffer.compute_returns_and_weights(
+            self.gamma,
+            self.beta,
+            rescale_weights=self.rescale_weights,
+            estimator=self.estimator,
+            baseline=self.baseline if isinstance(self.baseline, float) else 0.0,
+            gamma_t=self.gamma_t_weighting,
+            loss_normalization=self.loss_normalization,
+        )
 
         callback.update_locals(locals())
         callback.on_rollout_end()
@@ -303,20 +342,30 @@ class RSReinforce(OnPolicyAlgorithm):
     def train(self) -> None:
         """
         One gradient step on the batch of complete episodes in the rollout buffer:
-        ``loss = -mean_t(w_t * log pi(a_t | s_t)) + ent_coef * entropy_loss``, the mean over all steps of the batch.
+        ``loss = -sum_t c_t * d_t * (w_t - b(s_t)) * log pi(a_t | s_t) + ent_coef * entropy_loss
+        [+ vf_coef * sum_t c_t * (V(s_t) - w_t)^2]``; with the defaults, ``-mean_t(w_t * log pi(a_t | s_t))``.
         """
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
 
         batch = self.rollout_buffer.get()
-        distribution = self.policy.get_distribution(batch.observations)
-        log_prob = distribution.log_prob(batch.actions)
-        entropy = distribution.entropy()
+        weights = batch.weights
+        if self.baseline == "value":
+            values, log_prob, entropy = self.policy.evaluate_actions(batch.observations, batch.actions)
+            values = values.flatten()
+            # The baseline comes from the parameters before this step, which did not see this batch: unbiased.
+            value_loss = (batch.coefficients * (values - weights) ** 2).sum()
+            weights = weights - values.detach()
+        else:
+            distribution = self.policy.get_distribution(batch.observations)
+            log_prob, entropy = distribution.log_prob(batch.actions), distribution.entropy()
 
-        policy_loss = -(batch.weights * log_prob).mean()
+        policy_loss = -(batch.step_factors * weights * log_prob).sum()
         # Entropy loss favours exploration; approximate it by -log_prob when there is no analytical form
-        entropy_loss = th.mean(log_prob) if entropy is None else -th.mean(entropy)
+        entropy_loss = (batch.coefficients * (log_prob if entropy is None else -entropy)).sum()
         loss = policy_loss + self.ent_coef * entropy_loss
+        if self.baseline == "value":
+            loss = loss + self.vf_coef * value_loss
 
         self.policy.optimizer.zero_grad()
         loss.backward()
@@ -325,16 +374,18 @@ class RSReinforce(OnPolicyAlgorithm):
         self.policy.optimizer.step()
 
         self._n_updates += 1
-        weights = self.rollout_buffer.weights
-        assert weights is not None
+        step_weights = self.rollout_buffer.weights
+        assert step_weights is not None
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/policy_loss", policy_loss.item())
         self.logger.record("train/entropy_loss", entropy_loss.item())
+        if self.baseline == "value":
+            self.logger.record("train/value_loss", value_loss.item())
         self.logger.record("train/grad_norm", grad_norm.item())
         self.logger.record("train/n_episodes", len(self.rollout_buffer.episode_lengths))  # type: ignore[arg-type]
         self.logger.record("train/beta", self.beta)
-        self.logger.record("train/weight_mean", float(np.mean(weights)))
-        self.logger.record("train/weight_std", float(np.std(weights)))
+        self.logger.record("train/weight_mean", float(np.mean(step_weights)))
+        self.logger.record("train/weight_std", float(np.std(step_weights)))
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
 
