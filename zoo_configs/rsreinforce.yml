@@ -1,5 +1,5 @@
-# rl-zoo hyperparameters for RSReinforce (algo name: rsreinforce).
-# Reward normalisation stays off: it would change what beta means in exp(beta * R).
+# rl-zoo hyperparameters for RSReinforce (algo name: rsreinforce); measured results are in the README ("RL Zoo").
+# Reward normalisation stays off everywhere: it would change what beta means in exp(beta * R).
 
 # Checked by tests/test_learning.py::test_learns_cartpole (median deterministic return >= 195 over 3 seeds).
 CartPole-v1:
@@ -10,3 +10,51 @@ CartPole-v1:
   learning_rate: 0.01
   n_episodes: 10
   gamma: 0.99
+  normalize: false
+
+# Rewards are -1 per step: beta > 0 is the paper's choice for Acrobot.
+Acrobot-v1:
+  n_envs: 1
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  beta: 0.01
+  learning_rate: 0.01
+  n_episodes: 10
+  gamma: 0.99
+  normalize: false
+  policy_kwargs: "dict(net_arch=[16], activation_fn=nn.ReLU)"
+
+# A random policy almost never reaches the flag within 200 steps, so every return is -200 (discounted: the same
+# value) and every weight is equal: there is no signal for a Monte Carlo policy gradient without exploration help.
+MountainCar-v0:
+  n_envs: 1
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  beta: 0.01
+  learning_rate: 0.01
+  n_episodes: 10
+  gamma: 0.99
+  ent_coef: 0.01
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+
+LunarLander-v3:
+  n_envs: 1
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  beta: -0.001
+  baseline: 'value'
+  learning_rate: 0.003
+  n_episodes: 10
+  gamma: 0.99
+  normalize: false
+
+Pendulum-v1:
+  n_envs: 1
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  beta: 0.001
+  baseline: 'value'
+  learning_rate: 0.003
+  n_episodes: 4
+  gamma: 0.95
+  normalize: "dict(norm_obs=True, norm_reward=False)"

@@ -1,0 +1,174 @@
+"""
+RSReinforce as an RL Zoo (rl_zoo3) algorithm named ``rsreinforce``.
+
+rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
+hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
+:func:`register` adds ``rsreinforce`` to each of those dicts in place, in every loaded rl_zoo3 module that holds
+one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their flags::
+
+    rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -f logs
+    rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -optimize --n-trials 20 --storage study.log
+    rsreinforce-zoo enjoy --algo rsreinforce --env CartPole-v1 -f logs
+    rsreinforce-zoo record-video --algo rsreinforce --env CartPole-v1 -f logs -n 1000
+    python -m sb3_rsreinforce.zoo train ...
+
+Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` (installed as package data).
+"""
+
+import importlib
+import os
+import runpy
+import sys
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import optuna
+from torch import nn
+
+from sb3_rsreinforce.rsreinforce import RSReinforce
+
+ALGO = "rsreinforce"
+SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
+NET_ARCHS = {
+    "paper": {"pi": [16], "vf": [16]},
+    "tiny": {"pi": [64], "vf": [64]},
+    "small": {"pi": [64, 64], "vf": [64, 64]},
+    "medium": {"pi": [256, 256], "vf": [256, 256]},
+}
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+def config_path(name: str = "rsreinforce.yml") -> Path:
+    """
+    Path of a shipped zoo config: the package data of an installed ``sb3_rsreinforce``, or the repository's
+    ``zoo_configs/`` when running from a source checkout (the same file: it is packaged from there).
+
+    :param name: file name inside ``zoo_configs/``, e.g. ``"rsreinforce.yml"`` or ``"paper/cartpole.yml"``
+    """
+    try:
+        packaged = resources.files("sb3_rsreinforce.zoo_configs").joinpath(name)
+        if packaged.is_file():
+            return Path(str(packaged))
+    except ModuleNotFoundError:
+        pass
+    source = Path(__file__).resolve().parent.parent / "zoo_configs" / name
+    if source.is_file():
+        return source
+    raise FileNotFoundError(f"no shipped zoo config named {name!r}")
+
+
+def sample_rsreinforce_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Optuna sampler for RSReinforce: beta's sign and its magnitude on a log scale (1e-3 to 1), the learning rate,
+    ``n_episodes``, the network, the entropy coefficient and the baseline.
+
+    :param trial: the Optuna trial
+    :param n_actions: unused (rl_zoo3's sampler signature)
+    :param n_envs: number of training envs; ``n_episodes`` is a multiple of it
+    :param additional_args: unused (rl_zoo3's sampler signature)
+    :return: RSReinforce keyword arguments
+    """
+    trial.suggest_categorical("beta_sign", ["negative", "positive"])
+    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
+    trial.suggest_float("learning_rate", 1e-4, 3e-2, log=True)
+    trial.suggest_categorical("episodes_per_env", [1, 2, 5, 10, 20])
+    trial.suggest_categorical("net_arch", list(NET_ARCHS))
+    trial.suggest_categorical("activation_fn", list(ACTIVATIONS))
+    trial.suggest_float("ent_coef", 1e-8, 0.1, log=True)
+    trial.suggest_categorical("baseline", ["none", "value"])
+    hyperparams = convert_rsreinforce_params(trial.params, n_envs)
+    trial.set_user_attr("beta", hyperparams["beta"])
+    trial.set_user_attr("n_episodes", hyperparams["n_episodes"])
+    return hyperparams
+
+
+def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) -> dict[str, Any]:
+    """
+    Turn a trial's raw parameters into RSReinforce keyword arguments (rl_zoo3 uses this for ``--trial-id``).
+
+    :param sampled_params: ``trial.params``
+    :param n_envs: number of training envs
+    """
+    sign = -1.0 if sampled_params["beta_sign"] == "negative" else 1.0
+    return {
+        "beta": sign * sampled_params["abs_beta"],
+        "learning_rate": sampled_params["learning_rate"],
+        "n_episodes": sampled_params["episodes_per_env"] * n_envs,
+        "ent_coef": sampled_params["ent_coef"],
+        "baseline": sampled_params["baseline"],
+        "policy_kwargs": {
+            "net_arch": NET_ARCHS[sampled_params["net_arch"]],
+            "activation_fn": ACTIVATIONS[sampled_params["activation_fn"]],
+        },
+    }
+
+
+def register() -> None:
+    """
+    Add ``rsreinforce`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, in place,
+    in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import them by name).
+    """
+    for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
+        importlib.import_module(name)
+    entries = {
+        "ALGOS": RSReinforce,
+        "HYPERPARAMS_SAMPLER": sample_rsreinforce_params,
+        "HYPERPARAMS_CONVERTER": convert_rsreinforce_params,
+    }
+    for module_name, module in list(sys.modules.items()):
+        if module_name == "rl_zoo3" or module_name.startswith("rl_zoo3."):
+            for attribute, value in entries.items():
+                table = getattr(module, attribute, None)
+                if isinstance(table, dict):
+                    table[ALGO] = value
+
+
+def _option_value(args: Sequence[str], *names: str) -> str | None:
+    """The value given to an option (``--name value`` or ``--name=value``), ``""`` for a bare flag, else None."""
+    for index, arg in enumerate(args):
+        for name in names:
+            if arg == name:
+                return args[index + 1] if index + 1 < len(args) else ""
+            if arg.startswith(name + "="):
+                return arg[len(name) + 1 :]
+    return None
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]``"""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help") or args[0] not in SCRIPTS:
+        usage = f"usage: rsreinforce-zoo {{{','.join(SCRIPTS)}}} [rl_zoo3 options]\n"
+        if args and args[0] not in ("-h", "--help"):
+            sys.stderr.write(usage + f"rsreinforce-zoo: error: unknown command {args[0]!r}\n")
+            raise SystemExit(2)
+        sys.stdout.write(usage + __doc__)
+        return
+    command, rest = args[0], args[1:]
+    algo = _option_value(rest, "--algo")
+    if algo is None:
+        rest = ["--algo", ALGO, *rest]
+    if command == "train" and algo in (None, ALGO) and _option_value(rest, "-conf", "--conf-file") is None:
+        rest += ["--conf-file", str(config_path())]
+    register()
+    sys.argv = [f"rsreinforce-zoo {command}", *rest]
+    try:
+        if command == "train":
+            importlib.import_module("rl_zoo3.train").train()
+        elif command == "enjoy":
+            importlib.import_module("rl_zoo3.enjoy").enjoy()
+        else:
+            runpy.run_module(SCRIPTS[command], run_name="__main__", alter_sys=True)
+    except (ValueError, TypeError, FileNotFoundError, AssertionError) as error:
+        # Bad input (an unknown env, a bad hyperparameter in the YAML, a missing file): say what, not where.
+        # RSREINFORCE_ZOO_TRACEBACK=1 shows the traceback.
+        if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
+            raise
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: {type(error).__name__}: {error}\n")
+        raise SystemExit(2) from None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,226 @@
+"""RSReinforce as an rl_zoo3 algorithm, through the real rl_zoo3 and the installed `rsreinforce-zoo` command."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+from stable_baselines3.common.utils import ConstantSchedule
+
+import sb3_rsreinforce.zoo as zoo
+from sb3_rsreinforce import RSReinforce
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = sorted([ROOT / "zoo_configs" / "rsreinforce.yml", *(ROOT / "zoo_configs" / "paper").glob("*.yml")])
+
+
+def run_zoo(*args: str, cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
+    """The console script, run from a scratch folder (so that the installed package, not this tree, is used)."""
+    command = shutil.which("rsreinforce-zoo") or shutil.which("rsreinforce-zoo", path=str(Path(sys.executable).parent))
+    assert command, "the rsreinforce-zoo console script is not installed"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    return subprocess.run([command, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("zoo")
+    result = run_zoo(
+        "train", "--algo", "rsreinforce", "--env", "CartPole-v1", "-n", "3000", "-f", str(folder), "--seed", "1", cwd=folder
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "rsreinforce.yml" in result.stdout  # the shipped config, found without --conf-file
+    return folder
+
+
+def test_train_writes_the_model_and_its_config(trained):
+    run = trained / "rsreinforce" / "CartPole-v1_1"
+    model = RSReinforce.load(run / "CartPole-v1.zip")
+    assert model.beta == -0.01 and model.n_episodes == 10 and model.num_timesteps >= 3000
+    # rl_zoo3 writes the hyperparameters as a pickled OrderedDict: our own file, so the unsafe loader is fine.
+    config = dict(yaml.load((run / "CartPole-v1" / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert config["beta"] == -0.01 and config["n_episodes"] == 10
+    assert (run / "0.monitor.csv").stat().st_size > 0
+
+
+def test_enjoy_loads_and_runs_the_trained_agent(trained):
+    result = run_zoo(
+        "enjoy", "--algo", "rsreinforce", "--env", "CartPole-v1", "-f", str(trained), "--no-render", "-n", "300", cwd=trained
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Mean reward:" in result.stdout and "Episodes" in result.stdout
+
+
+def test_record_video_writes_an_mp4(trained):
+    args = ["--env", "CartPole-v1", "-f", str(trained), "-n", "100", "-o", str(trained / "video")]
+    result = run_zoo("record-video", *args, cwd=trained)
+    assert result.returncode == 0, result.stderr[-3000:]
+    videos = list((trained / "video").glob("*rsreinforce-CartPole-v1*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_continue_training_from_the_saved_agent(trained):
+    saved = trained / "rsreinforce" / "CartPole-v1_1" / "CartPole-v1.zip"
+    result = run_zoo(
+        "train", "--env", "CartPole-v1", "-n", "2000", "-f", str(trained), "--seed", "2", "-i", str(saved), cwd=trained
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Loading pretrained agent" in result.stdout
+    first, second = RSReinforce.load(saved), RSReinforce.load(trained / "rsreinforce" / "CartPole-v1_2" / "CartPole-v1.zip")
+    assert second._n_updates > first._n_updates  # the update count carried on from the saved agent
+
+
+def test_rl_zoo_plot_train_reads_our_log_folder(trained):
+    result = subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.plots.plot_train", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(trained)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
+def test_rl_zoo_all_plots_and_plot_from_file_read_our_evaluations(tmp_path):
+    for seed in ("1", "2"):  # plot_from_file needs at least two runs per env (rl_zoo3's own requirement)
+        args = ["--env", "CartPole-v1", "-n", "2000", "-f", str(tmp_path), "--seed", seed, "--eval-freq", "1000"]
+        result = run_zoo("train", *args, "--eval-episodes", "2", cwd=tmp_path)
+        assert result.returncode == 0, result.stderr[-3000:]
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    command = [sys.executable, "-m", "rl_zoo3.plots.all_plots", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(tmp_path)]
+    result = subprocess.run([*command, "-o", str(tmp_path / "all")], capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0 and "CartPole-v1" in result.stdout, result.stderr[-3000:]
+    command = [sys.executable, "-m", "rl_zoo3.plots.plot_from_file", "-i", str(tmp_path / "all.pkl")]
+    command += ["-o", str(tmp_path / "plot")]
+    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (tmp_path / "plot").stat().st_size > 1000
+
+
+OPTIMIZE = ["-n", "2000", "-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
+OPTIMIZE += ["--eval-episodes", "2", "--no-optim-plots"]
+
+
+def test_optimize_completes_and_reports(tmp_path):
+    result = run_zoo("train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "-f", str(tmp_path), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Number of finished trials:  2" in result.stdout and "beta_sign" in result.stdout
+    assert list((tmp_path / "rsreinforce").glob("report_CartPole-v1_2-trials-*.csv"))
+
+
+def test_two_workers_share_one_journal_file_study(tmp_path):
+    storage = tmp_path / "study.log"
+    shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", str(storage), "--study-name", "s"]
+    command = shutil.which("rsreinforce-zoo") or str(Path(sys.executable).parent / "rsreinforce-zoo")
+    workers = [
+        subprocess.Popen(
+            [command, *shared, "-f", str(tmp_path / f"worker{i}"), "--seed", str(i)],
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in (1, 2)
+    ]
+    outputs = [worker.communicate(timeout=300) for worker in workers]
+    for worker, (stdout, stderr) in zip(workers, outputs, strict=True):
+        assert worker.returncode == 0, stderr[-3000:]
+        assert "Trial" in stderr + stdout
+    study = optuna.load_study(
+        study_name="s", storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    )
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    # Each worker stops after its own 2 trials: 4 finished trials means both ran theirs in the shared study.
+    assert len(finished) == 4
+
+    # A trial's hyperparameters can then be trained from the study (rl_zoo3's --trial-id, through our converter).
+    trial = study.trials[1]
+    result = run_zoo(
+        "train", "--env", "CartPole-v1", "-n", "500", "-f", str(tmp_path / "best"), "--storage", str(storage),
+        "--study-name", "s", "--trial-id", "1", cwd=tmp_path,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    model = RSReinforce.load(next((tmp_path / "best" / "rsreinforce").glob("CartPole-v1_*/CartPole-v1.zip")))
+    assert model.beta == zoo.convert_rsreinforce_params(trial.params)["beta"]
+
+
+def test_sampler_and_converter():
+    trial = optuna.trial.FixedTrial(
+        {
+            "beta_sign": "negative",
+            "abs_beta": 0.05,
+            "learning_rate": 0.003,
+            "episodes_per_env": 5,
+            "net_arch": "paper",
+            "activation_fn": "relu",
+            "ent_coef": 1e-4,
+            "baseline": "value",
+        }
+    )
+    params = zoo.sample_rsreinforce_params(trial, n_actions=2, n_envs=4, additional_args={})
+    assert params["beta"] == -0.05 and params["n_episodes"] == 20 and params["baseline"] == "value"
+    assert params["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
+    RSReinforce("MlpPolicy", "CartPole-v1", **params)  # valid arguments
+
+
+def zoo_entries():
+    for path in CONFIGS:
+        for env_id in yaml.safe_load(path.read_text()):
+            yield pytest.param(path, env_id, id=f"{path.relative_to(ROOT / 'zoo_configs')}:{env_id}")
+
+
+@pytest.mark.parametrize(("config", "env_id"), list(zoo_entries()))
+def test_every_yaml_entry_builds_a_model_through_the_zoo(config, env_id, tmp_path, monkeypatch):
+    import rl_zoo3.exp_manager
+
+    built = {}
+    monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
+    zoo.main(["train", "--env", env_id, "--conf-file", str(config), "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model = built["model"]
+    entry = yaml.safe_load(config.read_text())[env_id]
+    assert isinstance(model, RSReinforce) and model.beta == entry["beta"]
+    assert model.baseline == entry.get("baseline") and model.n_episodes == entry["n_episodes"]
+    assert isinstance(model.learning_rate, ConstantSchedule | float) or callable(model.learning_rate)
+    assert model._vec_normalize_env is None or not model._vec_normalize_env.norm_reward
+
+
+def test_shipped_configs_cover_the_promised_envs():
+    shipped = yaml.safe_load((ROOT / "zoo_configs" / "rsreinforce.yml").read_text())
+    assert {"CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3", "Pendulum-v1"} <= set(shipped)
+    assert zoo.config_path() == (ROOT / "zoo_configs" / "rsreinforce.yml") or zoo.config_path().name == "rsreinforce.yml"
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ({"NoSuchEnv-v9": {"policy": "MlpPolicy", "n_timesteps": 100}}, "NoSuchEnv-v9 not found in gym registry"),
+        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "beta": float("inf")}}, "beta must be a finite"),
+        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "beta": "high"}}, "beta must be a finite real"),
+        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "betta": 0.1}}, "unexpected keyword argument 'betta'"),
+    ],
+    ids=["unknown-env", "infinite-beta", "string-beta", "unknown-key"],
+)
+def test_bad_yaml_gives_a_clear_error(entry, message, tmp_path):
+    config = tmp_path / "bad.yml"
+    config.write_text(yaml.safe_dump(entry))
+    env_id = next(iter(entry))
+    result = run_zoo("train", "--env", env_id, "--conf-file", str(config), "-f", str(tmp_path), cwd=tmp_path)
+    assert result.returncode == 2
+    assert message in result.stderr and "Traceback" not in result.stderr, result.stderr[-3000:]
+
+
+def test_unknown_subcommand_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["fly"])
+    assert info.value.code == 2 and "unknown command 'fly'" in capsys.readouterr().err
+
+
+def test_python_dash_m_entry_point(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_rsreinforce.zoo", "--help"], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert result.returncode == 0 and "train" in result.stdout and "record-video" in result.stdout
