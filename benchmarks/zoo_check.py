@@ -43,12 +43,14 @@ def train_and_evaluate(env_id: str, seed: int, conf: str, out: str, eval_episode
     )
     model = RSReinforce.load(run / f"{env_id}.zip", env=env)
     mean, std = evaluate_policy(model, env, n_eval_episodes=eval_episodes, deterministic=True)
+    sampled, _ = evaluate_policy(model, env, n_eval_episodes=eval_episodes, deterministic=False)
     return {
         "env": env_id,
         "seed": seed,
         "timesteps": model.num_timesteps,
         "eval_mean": mean,
         "eval_std": std,
+        "eval_sampled_mean": sampled,
         "train_s": round(seconds, 1),
     }
 
@@ -73,12 +75,16 @@ def main() -> None:
         for future in as_completed(futures):
             results.append(future.result())
             print(json.dumps(results[-1]), flush=True)
-    print("\n| env | seeds | timesteps | deterministic return, mean over seeds (per seed) |\n| --- | --- | --- | --- |")
+    print("\n| env | seeds | timesteps | deterministic: mean (per seed) | sampled actions: mean (per seed) |")
+    print("| --- | --- | --- | --- | --- |")
     for env_id in envs:
         rows = sorted((r for r in results if r["env"] == env_id), key=lambda r: r["seed"])
-        per_seed = ", ".join(f"{r['eval_mean']:.1f}" for r in rows)
         steps = int(np.mean([r["timesteps"] for r in rows]))
-        print(f"| {env_id} | {len(rows)} | {steps:,} | {np.mean([r['eval_mean'] for r in rows]):.1f} ({per_seed}) |")
+        cells = []
+        for key in ("eval_mean", "eval_sampled_mean"):
+            per_seed = ", ".join(f"{r[key]:.1f}" for r in rows)
+            cells.append(f"{np.mean([r[key] for r in rows]):.1f} ({per_seed})")
+        print(f"| {env_id} | {len(rows)} | {steps:,} | {cells[0]} | {cells[1]} |")
 
 
 if __name__ == "__main__":

@@ -46,6 +46,8 @@ def test_package_exports():
         ({"ent_coef": math.inf}, ValueError, "ent_coef"),
         ({"rescale_weights": "yes"}, TypeError, "rescale_weights must be True or False"),
         ({"episode_step_cap": 0}, ValueError, "episode_step_cap"),
+        ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
+        ({"cvar_alpha": 1.5}, ValueError, "cvar_alpha"),
         ({"rollout_buffer_class": dict}, TypeError, "rollout_buffer_class"),
     ],
 )
@@ -71,6 +73,7 @@ def test_save_load_round_trips_parameters_and_predictions(tmp_path):
         ent_coef=0.01,
         max_grad_norm=2.0,
         rescale_weights=True,
+        cvar_alpha=0.25,
         episode_step_cap=1000,
         stats_window_size=7,
         policy_kwargs={"net_arch": [8]},
@@ -79,7 +82,8 @@ def test_save_load_round_trips_parameters_and_predictions(tmp_path):
     model.learn(300)
     model.save(tmp_path / "model.zip")
     loaded = RSReinforce.load(tmp_path / "model.zip", env=make_vec_env("CartPole-v1", n_envs=1))
-    for name in ("beta", "n_episodes", "gamma", "ent_coef", "max_grad_norm", "rescale_weights", "episode_step_cap"):
+    names = ("beta", "n_episodes", "gamma", "ent_coef", "max_grad_norm", "rescale_weights", "cvar_alpha", "episode_step_cap")
+    for name in names:
         assert getattr(loaded, name) == getattr(model, name), name
     assert loaded._stats_window_size == 7 and loaded.num_timesteps == model.num_timesteps
     assert loaded.policy_kwargs["net_arch"] == [8]

@@ -5,6 +5,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -21,9 +22,24 @@ from sb3_rsreinforce.common.checks import (
     check_positive_real,
     check_real,
 )
-from sb3_rsreinforce.common.maths import ESTIMATORS, LOSS_NORMALIZATIONS
+from sb3_rsreinforce.common.maths import ESTIMATORS, LOSS_NORMALIZATIONS, episode_starts
+from sb3_rsreinforce.common.risk import kish_ess, return_statistics
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
+
+RISK_LAYOUT = {
+    "Risk": {
+        "Returns: mean, certainty equivalent, CVaR, min": [
+            "Multiline",
+            ["rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "rollout/ep_rew_min"],
+        ],
+        "Weights: mean, std, effective sample size": [
+            "Multiline",
+            ["train/weight_mean", "train/weight_std", "train/weight_ess"],
+        ],
+    }
+}
+"""TensorBoard custom-scalars layout written once per run (the "Risk" category)."""
 
 
 class RSReinforce(OnPolicyAlgorithm):
@@ -73,6 +89,8 @@ class RSReinforce(OnPolicyAlgorithm):
     :param max_grad_norm: The maximum value for the gradient clipping; None (default) does not clip
     :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
         the gradient's direction is unchanged and no finite beta or return overflows)
+    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
+        returns in the statistics window, in (0, 1]
     :param episode_step_cap: An episode of the batch still running after this many steps raises a RuntimeError
         (learning needs complete episodes: wrap endless environments in a TimeLimit)
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
@@ -118,6 +136,7 @@ class RSReinforce(OnPolicyAlgorithm):
         ent_coef: float = 0.0,
         max_grad_norm: float | None = None,
         rescale_weights: bool = False,
+        cvar_alpha: float = 0.1,
         episode_step_cap: int = 100_000,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
@@ -136,6 +155,9 @@ class RSReinforce(OnPolicyAlgorithm):
         n_episodes = check_positive_int("n_episodes", n_episodes)
         rescale_weights = check_bool("rescale_weights", rescale_weights)
         episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
+        cvar_alpha = check_real("cvar_alpha", cvar_alpha, 0.0, 1.0)
+        if cvar_alpha == 0:
+            raise ValueError("cvar_alpha must be in (0, 1], got 0.0")
         estimator = check_choice("estimator", estimator, ESTIMATORS)
         baseline = check_baseline(baseline)
         gamma_t_weighting = check_bool("gamma_t_weighting", gamma_t_weighting)
@@ -171,10 +193,12 @@ class RSReinforce(OnPolicyAlgorithm):
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
         self.policy_kwargs = self._default_optimizer(self.policy_kwargs)
+        self._tensorboard_run_dir: str | None = None
         self.beta = beta
         self.n_episodes = n_episodes
         self.rescale_weights = rescale_weights
         self.episode_step_cap = episode_step_cap
+        self.cvar_alpha = cvar_alpha
         self.estimator = estimator
         self.baseline = baseline
         self.gamma_t_weighting = gamma_t_weighting
@@ -386,8 +410,66 @@ class RSReinforce(OnPolicyAlgorithm):
         self.logger.record("train/beta", self.beta)
         self.logger.record("train/weight_mean", float(np.mean(step_weights)))
         self.logger.record("train/weight_std", float(np.std(step_weights)))
+        # How many episodes really drive the update: Kish ESS of exp(beta * R(tau)) over the batch's episodes.
+        episode_returns = self.rollout_buffer.returns[episode_starts(self.rollout_buffer.episode_lengths)]  # type: ignore[index, arg-type]
+        self.logger.record("train/weight_ess", kish_ess(self.beta * episode_returns))
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        """
+        Write the log, adding risk statistics of the returns in the window of ``rollout/ep_rew_mean`` (the
+        Monitor's undiscounted episode returns): ``rollout/ep_rew_std``, ``rollout/ep_rew_min``,
+        ``rollout/ep_rew_cvar`` and ``rollout/ep_rew_certainty_equiv`` (see :mod:`sb3_rsreinforce.common.risk`).
+
+        :param iteration: Current logging iteration
+        """
+        assert self.ep_info_buffer is not None
+        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
+            stats = return_statistics(np.array([info["r"] for info in self.ep_info_buffer]), self.beta, self.cvar_alpha)
+            for name in ("std", "min", "cvar", "certainty_equiv"):
+                self.logger.record(f"rollout/ep_rew_{name}", stats[name])
+        super().dump_logs(iteration)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        for output in self.logger.output_formats:
+            if isinstance(output, TensorBoardOutputFormat) and output.writer.log_dir != self._tensorboard_run_dir:
+                self._write_tensorboard_run_header(output)
+        return total_timesteps, callback
+
+    def _write_tensorboard_run_header(self, output: TensorBoardOutputFormat) -> None:
+        """Once per TensorBoard run: the "Risk" custom-scalars layout, and the HParams of this run."""
+        self._tensorboard_run_dir = output.writer.log_dir
+        output.writer.add_custom_scalars(RISK_LAYOUT)
+        baseline = "none" if self.baseline is None else str(self.baseline)
+        hparams = {
+            "beta": self.beta,
+            "learning_rate": float(self.lr_schedule(1.0)),
+            "n_episodes": self.n_episodes,
+            "gamma": self.gamma,
+            "estimator": self.estimator,
+            "baseline": baseline,
+            "gamma_t_weighting": self.gamma_t_weighting,
+            "loss_normalization": self.loss_normalization,
+            "rescale_weights": self.rescale_weights,
+        }
+        # TensorBoard's HParams tab shows the last value of these scalar tags in each run: the final mean return
+        # and certainty equivalent (the 0.0 here is SB3's required placeholder, not written as a scalar).
+        metrics = {"rollout/ep_rew_mean": 0.0, "rollout/ep_rew_certainty_equiv": 0.0}
+        self.logger.record("hparams", HParam(hparams, metrics), exclude=("stdout", "log", "json", "csv"))
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_tensorboard_run_dir"]
 
     def learn(
         self: SelfRSReinforce,
