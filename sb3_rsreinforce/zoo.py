@@ -22,12 +22,14 @@ import sys
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import optuna
 from torch import nn
 
 from sb3_rsreinforce.rsreinforce import RSReinforce
+
+if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
+    import optuna
 
 ALGO = "rsreinforce"
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
@@ -59,7 +61,7 @@ def config_path(name: str = "rsreinforce.yml") -> Path:
     raise FileNotFoundError(f"no shipped zoo config named {name!r}")
 
 
-def sample_rsreinforce_params(trial: optuna.Trial, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+def sample_rsreinforce_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
     Optuna sampler for RSReinforce: beta's sign and its magnitude on a log scale (1e-3 to 1), the learning rate,
     ``n_episodes``, the network, the entropy coefficient and the baseline.

@@ -5,6 +5,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.distributions import CategoricalDistribution
 from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
@@ -309,9 +310,8 @@ class RSReinforce(OnPolicyAlgorithm):
             if self.use_sde and self.sde_sample_freq > 0 and n_steps % self.sde_sample_freq == 0:
                 self.policy.reset_noise(n_envs)
 
-            with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
-                actions = self.policy.get_distribution(obs_tensor).get_actions()
+            with th.inference_mode():
+                actions = self._sample_actions(obs_as_tensor(self._last_obs, self.device))  # type: ignore[arg-type]
             actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
 
             clipped_actions = actions
@@ -362,6 +362,26 @@ class RSReinforce(OnPolicyAlgorithm):
         callback.on_rollout_end()
 
         return True
+
+    def _sample_actions(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """
+        One policy forward and a sample: ``self.policy.get_distribution(obs).get_actions()``.
+
+        For SB3's own ``ActorCriticPolicy.get_distribution`` with a categorical distribution (Discrete actions, the
+        common case) the same computation is done without building the two distribution objects, which cost more
+        than the network: the same logits, and ``torch.multinomial`` on their softmax, as
+        ``torch.distributions.Categorical.sample`` does (so the random stream, and what is learned, are the same:
+        ``tests/test_reference.py``).
+        """
+        policy = self.policy
+        if (
+            isinstance(policy.action_dist, CategoricalDistribution)
+            and type(policy).get_distribution is ActorCriticPolicy.get_distribution
+        ):
+            features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            return th.multinomial(th.softmax(logits, dim=-1), 1, True).squeeze(-1)
+        return policy.get_distribution(obs).get_actions()
 
     def train(self) -> None:
         """

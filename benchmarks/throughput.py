@@ -1,0 +1,164 @@
+"""
+Throughput: RSReinforce's ``learn`` against SB3's A2C and PPO and against the bare loop it wraps, side by side.
+
+One process, the same env (CartPole-v1), the same network (one hidden layer of 16 ReLU units), one torch thread,
+the same step budget; repeats alternate the order of the contenders. The bare loop is the practical limit:
+``env.step`` plus one policy forward and a sample per vec step, nothing else. For ``n_envs`` in {1, 8}
+(DummyVecEnv, and SubprocVecEnv for 8). Then memory: peak resident memory of one rollout and update of 2 episodes
+of N steps, for several N, as bytes per stored step against the raw size of an observation plus an action.
+Prints one JSON object.
+
+    python benchmarks/throughput.py [--repeats 3] [--steps 20000] [--skip-memory]
+"""
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import A2C, PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+from torch import nn
+
+from sb3_rsreinforce import RSReinforce
+
+POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
+
+
+def make_env(n_envs: int, vec_env: str):
+    return make_vec_env(
+        "CartPole-v1", n_envs=n_envs, seed=0, vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
+    )
+
+
+def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
+    env = make_env(n_envs, vec_env)
+    model = algo("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, device="cpu")
+    start = time.perf_counter()
+    model.learn(steps)
+    seconds = time.perf_counter() - start
+    env.close()
+    return model.num_timesteps / seconds
+
+
+def time_bare_loop(n_envs: int, vec_env: str, steps: int) -> float:
+    """env.step + one forward of the same policy network + a categorical sample, per vec step."""
+    env = make_env(n_envs, vec_env)
+    policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 0.0, **POLICY_KWARGS)
+    obs = env.reset()
+    start = time.perf_counter()
+    taken = 0
+    with th.inference_mode():
+        while taken < steps:
+            logits = policy.action_net(policy.mlp_extractor.policy_net(th.as_tensor(obs)))
+            actions = th.distributions.Categorical(logits=logits, validate_args=False).sample().numpy()
+            obs, _, _, _ = env.step(actions)
+            taken += n_envs
+    seconds = time.perf_counter() - start
+    env.close()
+    return taken / seconds
+
+
+class LongEpisodeEnv(gym.Env):
+    """Episodes of exactly ``length`` steps; CartPole-sized observations (4 float32) and actions (Discrete(2))."""
+
+    observation_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, length: int):
+        self.length, self.t = length, 0
+        self.obs = np.zeros(4, dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.obs, {}
+
+    def step(self, action):
+        self.t += 1
+        return self.obs, 1.0, self.t >= self.length, False, {}
+
+
+def _rss_bytes(field: str) -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) * 1024
+    raise RuntimeError(f"{field} not in /proc/self/status")
+
+
+def peak_memory(episode_length: int) -> dict[str, float]:
+    """
+    Peak RSS above the RSS before ``learn``, for one rollout + update of 2 episodes of ``episode_length`` steps
+    (storage growth, the gathered batch, the tensors and the backward pass all included).
+    """
+    model = RSReinforce("MlpPolicy", LongEpisodeEnv(episode_length), n_episodes=2, policy_kwargs=POLICY_KWARGS, seed=0)
+    Path("/proc/self/clear_refs").write_text("5")  # reset the peak (VmHWM) to the current RSS
+    before = _rss_bytes("VmRSS")
+    model.learn(1)
+    peak = _rss_bytes("VmHWM") - before
+    stored = model.rollout_buffer.n_steps
+    buffer_bytes = sum(
+        getattr(model.rollout_buffer, name).nbytes for name in ("_observations", "_actions", "_rewards", "_dones", "_recorded")
+    )
+    return {
+        "steps_in_batch": stored,
+        "peak_rss_above_start_bytes_per_step": peak / stored,
+        "rollout_storage_bytes_per_step": buffer_bytes / stored,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=20_000, help="steps per timing with one env (x4 with 8 envs)")
+    parser.add_argument("--skip-memory", action="store_true")
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    contenders = {
+        "rsreinforce": lambda n, v, s: time_algorithm(RSReinforce, n, v, s),
+        "a2c": lambda n, v, s: time_algorithm(A2C, n, v, s),
+        "ppo": lambda n, v, s: time_algorithm(PPO, n, v, s),
+        "bare": time_bare_loop,
+    }
+    report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
+    for n_envs, vec_env in ((1, "dummy"), (8, "dummy"), (8, "subproc")):
+        steps = args.steps if n_envs == 1 else 4 * args.steps
+        samples: dict[str, list[float]] = {name: [] for name in contenders}
+        for repeat in range(args.repeats):
+            order = list(contenders) if repeat % 2 == 0 else list(reversed(contenders))
+            for name in order:
+                samples[name].append(contenders[name](n_envs, vec_env, steps))
+        medians = {name: statistics.median(values) for name, values in samples.items()}
+        report[f"n_envs={n_envs} {vec_env}"] = {
+            "steps_per_timing": steps,
+            "steps_per_second_median": {name: round(value) for name, value in medians.items()},
+            "steps_per_second_spread": {name: [round(min(v)), round(max(v))] for name, v in samples.items()},
+            "rsreinforce/a2c": round(medians["rsreinforce"] / medians["a2c"], 2),
+            "rsreinforce/ppo": round(medians["rsreinforce"] / medians["ppo"], 2),
+            "rsreinforce/bare": round(medians["rsreinforce"] / medians["bare"], 2),
+        }
+    if not args.skip_memory:
+        raw = 4 * 4 + 8  # float32[4] observation + int64 action
+        rows = [peak_memory(length) for length in (10_000, 25_000, 50_000)]
+        slope = (rows[-1]["peak_rss_above_start_bytes_per_step"] * rows[-1]["steps_in_batch"]) - (
+            rows[0]["peak_rss_above_start_bytes_per_step"] * rows[0]["steps_in_batch"]
+        )
+        slope /= rows[-1]["steps_in_batch"] - rows[0]["steps_in_batch"]
+        report["memory"] = {
+            "batches": [{key: round(value, 1) for key, value in row.items()} for row in rows],
+            "peak_bytes_per_extra_step": round(slope, 1),
+            "raw_observation_plus_action_bytes": raw,
+        }
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

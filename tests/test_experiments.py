@@ -1,0 +1,117 @@
+"""The paper-reproduction runner: outputs, their agreement with results.csv, resuming, bad arguments."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import sb3_rsreinforce.experiments as experiments
+
+TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    experiments.main([*TINY, "--workers", "2", "--out", str(out)])
+    return out
+
+
+def test_a_tiny_run_writes_every_output(tiny_run):
+    for name in ("results.csv", "learning_curves.png", "beta_sweep.png", "summary.json", "summary.md"):
+        assert (tiny_run / name).stat().st_size > 0, name
+    with (tiny_run / "results.csv").open() as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 2 * 2 * 30
+    assert set(rows[0]) == {"env", "arm", "beta", "loss_normalization", "seed", "episode", "return", "length", "timesteps"}
+    assert {(r["arm"], float(r["beta"])) for r in rows} == {("rs", -0.01), ("reinforce", 0.0)}
+    summary_md = (tiny_run / "summary.md").read_text()
+    assert "authors' results, beta = -0.01 | 9 | 162.0 | 195.9 | 713" in summary_md
+
+
+def test_summary_agrees_with_a_recomputation_from_results_csv(tiny_run):
+    with (tiny_run / "results.csv").open() as file:
+        rows = list(csv.DictReader(file))
+    summary = json.loads((tiny_run / "summary.json").read_text())
+    for arm, beta in (("rs", -0.01), ("reinforce", 0.0)):
+        group = summary[f"CartPole: {arm} (beta = {beta:g})"]
+        per_seed = {}
+        for row in rows:
+            if row["arm"] == arm:
+                per_seed.setdefault(row["seed"], []).append((int(row["episode"]), float(row["return"])))
+        returns = [np.array([r for _, r in sorted(values)]) for values in per_seed.values()]
+        assert group["seeds"] == 2 and group["episodes"] == 30
+        # With two seeds the interquartile mean trims nothing: it is the plain mean of the two.
+        assert group["mean"]["iqm"] == pytest.approx(np.mean([r.mean() for r in returns]))
+        assert group["last200_mean"]["iqm"] == pytest.approx(np.mean([r[-200:].mean() for r in returns]))
+        assert group["last200_std"]["iqm"] == pytest.approx(np.mean([r[-200:].std() for r in returns]))
+        assert group["mean"]["ci_low"] <= group["mean"]["iqm"] <= group["mean"]["ci_high"]
+        # 30 episodes cannot hold a 100-episode window: nobody reaches the threshold.
+        assert group["episodes_to_threshold"]["never"] == 2 and group["episodes_to_threshold"]["median"] is None
+
+
+def test_episodes_to_threshold_and_smoothing_by_hand():
+    returns = np.concatenate([np.full(100, 100.0), np.full(100, 300.0)])
+    # The 100-episode mean first reaches 195 when 48 of its episodes pay 300: (52 * 100 + 48 * 300) / 100 = 196.
+    assert experiments.episodes_to_threshold(returns, 195.0) == 148
+    assert experiments.episodes_to_threshold(np.full(99, 500.0), 195.0) is None
+    np.testing.assert_allclose(experiments.moving_average(np.array([1.0, 2.0, 3.0, 4.0]), 2), [1.0, 1.5, 2.5, 3.5])
+
+
+def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
+    record = json.loads(next((tiny_run / "runs" / "CartPole").glob("rs__*seed0.json")).read_text())
+    assert len(record["returns"]) == 30 and record["updates"] == 3
+    assert record["kwargs"]["beta"] == -0.01 and record["kwargs"]["learning_rate"] == 0.01
+    assert all(length <= 200 for length in record["lengths"])  # CartPole capped at 200 steps
+
+
+def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
+    real = experiments.train_run
+    calls = []
+
+    def interrupted_after_one(spec):
+        calls.append(spec)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(spec)
+
+    monkeypatch.setattr(experiments, "train_run", interrupted_after_one)
+    args = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "20", "--arms", "reinforce", "--workers", "1"]
+    with pytest.raises(SystemExit) as info:
+        experiments.main([*args, "--out", str(tmp_path)])
+    assert info.value.code == 130
+    finished = sorted(p.name for p in (tmp_path / "runs" / "CartPole").glob("*.json"))
+    assert finished == ["reinforce__beta+0__step__seed0.json"]
+    assert not list((tmp_path / "runs" / "CartPole").glob(".*.tmp"))  # no half-written file left behind
+
+    redone = []
+    monkeypatch.setattr(experiments, "train_run", lambda spec: redone.append(spec) or real(spec))
+    experiments.main([*args, "--out", str(tmp_path)])
+    assert [spec.seed for spec in redone] == [1]  # only the run that had not finished
+
+    # A corrupt file and a partial one are detected and redone.
+    (tmp_path / "runs" / "CartPole" / "reinforce__beta+0__step__seed0.json").write_text('{"spec": ')
+    partial = tmp_path / "runs" / "CartPole" / "reinforce__beta+0__step__seed1.json"
+    record = json.loads(partial.read_text())
+    partial.write_text(json.dumps({**record, "returns": record["returns"][:5]}))
+    redone.clear()
+    experiments.main([*args, "--out", str(tmp_path)])
+    assert sorted(spec.seed for spec in redone) == [0, 1]
+    assert len(list(csv.DictReader((tmp_path / "results.csv").open()))) == 2 * 20
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--arms", "ppo"], "invalid choice: 'ppo'"),
+        (["--env", "Pong"], "invalid choice: 'Pong'"),
+        (["--seeds", "0"], "--seeds must be >= 1"),
+        (["--episodes", "25"], "--episodes must be a positive multiple of 10"),
+        (["--workers", "0"], "--workers must be >= 1"),
+    ],
+)
+def test_bad_arguments_are_usage_errors(extra, message, capsys, tmp_path):
+    with pytest.raises(SystemExit) as info:
+        experiments.main(["reproduce", "--out", str(tmp_path), *extra])
+    assert info.value.code == 2 and message in capsys.readouterr().err
