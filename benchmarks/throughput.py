@@ -4,15 +4,17 @@ Throughput: RSReinforce's ``learn`` against SB3's A2C and PPO and against the ba
 One process, the same env (CartPole-v1), the same network (one hidden layer of 16 ReLU units), one torch thread,
 the same step budget; repeats alternate the order of the contenders. The bare loop is the practical limit:
 ``env.step`` plus one policy forward and a sample per vec step, nothing else. For ``n_envs`` in {1, 8}
-(DummyVecEnv, and SubprocVecEnv for 8). Then memory: peak resident memory of one rollout and update of 2 episodes
+(DummyVecEnv; ``--subproc`` adds SubprocVecEnv with 8, which does not help CartPole: its steps are cheaper than the
+inter-process round trip). Then memory: peak resident memory of one rollout and update of 2 episodes
 of N steps, for several N, as bytes per stored step against the raw size of an observation plus an action.
 Prints one JSON object.
 
-    python benchmarks/throughput.py [--repeats 3] [--steps 20000] [--skip-memory]
+    python benchmarks/throughput.py [--repeats 3] [--steps 10000] [--subproc] [--skip-memory]
 """
 
 import argparse
 import json
+import math
 import statistics
 import time
 from pathlib import Path
@@ -41,7 +43,9 @@ def make_env(n_envs: int, vec_env: str):
 
 def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
     env = make_env(n_envs, vec_env)
-    model = algo("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, device="cpu")
+    # RSReinforce: 10 episodes per update, rounded up to a multiple of n_envs (so that no env idles)
+    extra = {"n_episodes": n_envs * math.ceil(10 / n_envs)} if algo is RSReinforce else {}
+    model = algo("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, device="cpu", **extra)
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start
@@ -118,7 +122,8 @@ def peak_memory(episode_length: int) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=20_000, help="steps per timing with one env (x4 with 8 envs)")
+    parser.add_argument("--steps", type=int, default=10_000, help="steps per timing with one env (x4 with 8 envs)")
+    parser.add_argument("--subproc", action="store_true", help="also time SubprocVecEnv with 8 envs")
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
     th.set_num_threads(1)
@@ -129,7 +134,8 @@ def main() -> None:
         "bare": time_bare_loop,
     }
     report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
-    for n_envs, vec_env in ((1, "dummy"), (8, "dummy"), (8, "subproc")):
+    settings = [(1, "dummy"), (8, "dummy"), *([(8, "subproc")] if args.subproc else [])]
+    for n_envs, vec_env in settings:
         steps = args.steps if n_envs == 1 else 4 * args.steps
         samples: dict[str, list[float]] = {name: [] for name in contenders}
         for repeat in range(args.repeats):
