@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The full reproduction run behind the README's "Results" section and docs/results/ (about 3 hours on 2 cores).
+# The full reproduction run behind the README's "Results" section and docs/results/ (about 4 hours on 2 cores).
 # Rerunning the same commands resumes: finished runs are skipped.
 set -euo pipefail
 out=${1:-runs/paper}
@@ -12,6 +12,10 @@ python -m sb3_rsreinforce.experiments reproduce --env CartPole Acrobot --seeds 2
 # The beta sweep (Fig. 2), 5 seeds per beta.
 python -m sb3_rsreinforce.experiments reproduce --env CartPole Acrobot --seeds 5 --episodes 2000 --workers 2 \
     --out "$out" --arms sweep --betas -1 -0.1 -0.01 -0.001 0.001 0.01 0.1 1
+
+# The rs arm with rescaled weights (same direction, without the beta^2 scale), 10 seeds: is the gain a baseline?
+python -m sb3_rsreinforce.experiments reproduce --env CartPole Acrobot --seeds 10 --episodes 2000 --workers 2 \
+    --out "$out" --arms rs_rescaled
 
 # What the repository keeps of it.
 mkdir -p docs/results

@@ -11,6 +11,8 @@ Arms (the paper's protocol, from ``zoo_configs/paper/*.yml``: 16 ReLU units, pla
 - ``reinforce``: beta = 0;
 - ``reinforce_value``: beta = 0 with a learned value baseline;
 - ``reinforce_const``: beta = 0 with the constant baseline -1/beta of the paper's beta;
+- ``rs_rescaled``: ``rs`` with ``rescale_weights=True`` (each batch's weights divided by their largest magnitude):
+  the same update direction, without the ``beta^2`` scale that puts the gradients near Adam's ``eps``;
 - ``sweep``: risk-sensitive REINFORCE for every beta of ``--betas`` (Fig. 2), ``rescale_weights=True`` where
   ``|beta| >= 1`` (there, float32 cannot hold ``exp(beta * R)`` on one env or the other).
 
@@ -45,7 +47,7 @@ from sb3_rsreinforce.zoo import config_path
 ENVS = {"CartPole": "CartPole-v0", "Acrobot": "Acrobot-v1"}
 PAPER_BETA = {"CartPole": -0.01, "Acrobot": 0.01}
 THRESHOLD = {"CartPole": 195.0, "Acrobot": -100.0}
-ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const", "sweep")
+ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const", "rs_rescaled", "sweep")
 DEFAULT_BETAS = (-1.0, -0.1, -0.01, -0.001, 0.001, 0.01, 0.1, 1.0)
 NORMALIZATIONS = ("step", "episode")
 EPISODES_PER_UPDATE = 10
@@ -79,14 +81,14 @@ class RunSpec:
 
 def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
     """RSReinforce keyword arguments of a run: its arm's paper config, with the run's beta and normalisation."""
-    arm_file = "rs" if spec.arm == "sweep" else spec.arm
+    arm_file = "rs" if spec.arm in ("sweep", "rs_rescaled") else spec.arm
     entry = dict(yaml.safe_load(config_path(f"paper/{arm_file}.yml").read_text())[ENVS[spec.env]])
     for key in ("n_envs", "n_timesteps", "normalize", "callback"):
         entry.pop(key, None)
     entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict, "nn": nn})  # the zoo's own string format
     entry["beta"] = spec.beta
     entry["loss_normalization"] = spec.loss_normalization
-    entry["rescale_weights"] = abs(spec.beta) >= 1
+    entry["rescale_weights"] = abs(spec.beta) >= 1 or spec.arm == "rs_rescaled"
     return entry
 
 
@@ -409,7 +411,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     specs = []
     for env in args.env:
         for arm in args.arms:
-            betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm == "rs" else 0.0]
+            betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm.startswith("rs") else 0.0]
             normalizations = args.loss_normalizations if arm in ("rs", "reinforce") else ["step"]
             for beta in betas:
                 for normalization in normalizations:

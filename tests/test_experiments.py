@@ -101,6 +101,20 @@ def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monk
     assert len(list(csv.DictReader((tmp_path / "results.csv").open()))) == 2 * 20
 
 
+def test_arm_configurations_come_from_the_paper_configs():
+    spec = experiments.RunSpec("Acrobot", "reinforce_const", 0.0, "step", 0, 20)
+    kwargs = experiments.arm_kwargs(spec)
+    assert kwargs["baseline"] == -100.0 and kwargs["beta"] == 0.0 and kwargs["rescale_weights"] is False
+    assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
+    assert kwargs["policy_kwargs"]["optimizer_kwargs"] == {"amsgrad": False}
+    rescaled = experiments.arm_kwargs(experiments.RunSpec("CartPole", "rs_rescaled", -0.01, "step", 0, 20))
+    assert rescaled["rescale_weights"] is True and rescaled["beta"] == -0.01
+    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
+    args = experiments.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
+    betas = {(spec.arm, spec.beta) for spec in experiments.build_specs(args)}
+    assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
