@@ -47,7 +47,7 @@ def test_package_exports():
         ({"rescale_weights": "yes"}, TypeError, "rescale_weights must be True or False"),
         ({"episode_step_cap": 0}, ValueError, "episode_step_cap"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
-        ({"cvar_alpha": 1.5}, ValueError, "cvar_alpha"),
+        ({"cvar_alpha": 1.5}, ValueError, r"cvar_alpha must be in \(0, 1\], got 1.5"),
         ({"rollout_buffer_class": dict}, TypeError, "rollout_buffer_class"),
     ],
 )

@@ -156,9 +156,9 @@ class RSReinforce(OnPolicyAlgorithm):
         n_episodes = check_positive_int("n_episodes", n_episodes)
         rescale_weights = check_bool("rescale_weights", rescale_weights)
         episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
-        cvar_alpha = check_real("cvar_alpha", cvar_alpha, 0.0, 1.0)
-        if cvar_alpha == 0:
-            raise ValueError("cvar_alpha must be in (0, 1], got 0.0")
+        cvar_alpha = check_real("cvar_alpha", cvar_alpha)
+        if not 0 < cvar_alpha <= 1:
+            raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
         estimator = check_choice("estimator", estimator, ESTIMATORS)
         baseline = check_baseline(baseline)
         gamma_t_weighting = check_bool("gamma_t_weighting", gamma_t_weighting)
