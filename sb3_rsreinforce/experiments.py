@@ -234,8 +234,14 @@ def run_metrics(returns: np.ndarray, threshold: float) -> dict[str, float | int 
 
 
 def group_label(env: str, arm: str, beta: float, normalization: str) -> str:
-    norm = "" if normalization == "step" else ", per-episode loss"
-    return f"{env}: {arm} (beta = {beta:g}{norm})"
+    details = [f"beta = {beta:g}"]
+    if arm == "reinforce_const":
+        details.append(f"baseline {-1 / PAPER_BETA[env]:g}")
+    if arm == "rs_rescaled":
+        details.append("rescaled weights")
+    if normalization != "step":
+        details.append("per-episode loss")
+    return f"{env}: {arm} ({', '.join(details)})"
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
