@@ -13,8 +13,11 @@ Arms (the paper's protocol, from ``zoo_configs/paper/*.yml``: 16 ReLU units, pla
 - ``reinforce_const``: beta = 0 with the constant baseline -1/beta of the paper's beta;
 - ``rs_rescaled``: ``rs`` with ``rescale_weights=True`` (each batch's weights divided by their largest magnitude):
   the same update direction, without the ``beta^2`` scale that puts the gradients near Adam's ``eps``;
-- ``sweep``: risk-sensitive REINFORCE for every beta of ``--betas`` (Fig. 2), ``rescale_weights=True`` where
-  ``|beta| >= 1`` (there, float32 cannot hold ``exp(beta * R)`` on one env or the other).
+- ``sweep``: risk-sensitive REINFORCE for every beta of ``--betas`` (Fig. 2), with ``rescale_weights=True``: the
+  weights' scale ``|beta| * exp(beta * R)`` spans many orders of magnitude across the betas, and at the small end it
+  falls below the optimizer's ``eps`` (SB3's Adam default, 1e-5), which would slow small betas for a reason that has
+  nothing to do with risk. One positive factor per batch leaves each update's direction as it is (and no beta can
+  overflow).
 
 ``CartPole`` is CartPole capped at 200 steps (``CartPole-v0``), ``Acrobot`` is ``Acrobot-v1``. Training stops after
 exactly ``--episodes`` episodes (a multiple of 10). Each finished run is written atomically to
@@ -88,7 +91,7 @@ def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
     entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict, "nn": nn})  # the zoo's own string format
     entry["beta"] = spec.beta
     entry["loss_normalization"] = spec.loss_normalization
-    entry["rescale_weights"] = abs(spec.beta) >= 1 or spec.arm == "rs_rescaled"
+    entry["rescale_weights"] = spec.arm in ("sweep", "rs_rescaled")
     return entry
 
 

@@ -110,6 +110,8 @@ def test_arm_configurations_come_from_the_paper_configs():
     rescaled = experiments.arm_kwargs(experiments.RunSpec("CartPole", "rs_rescaled", -0.01, "step", 0, 20))
     assert rescaled["rescale_weights"] is True and rescaled["beta"] == -0.01
     assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
+    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "sweep", 0.001, "step", 0, 20))["rescale_weights"] is True
+    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "rs", 0.01, "step", 0, 20))["rescale_weights"] is False
     args = experiments.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
     betas = {(spec.arm, spec.beta) for spec in experiments.build_specs(args)}
     assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10
