@@ -421,7 +421,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     for env in args.env:
         for arm in args.arms:
             betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm.startswith("rs") else 0.0]
-            normalizations = args.loss_normalizations if arm in ("rs", "reinforce") else ["step"]
+            normalizations = ["step"] if arm == "sweep" else args.loss_normalizations
             for beta in betas:
                 for normalization in normalizations:
                     for seed in range(args.seeds):
@@ -444,7 +444,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     reproduce.add_argument("--betas", nargs="+", type=float, default=list(DEFAULT_BETAS), help="betas of the sweep arm")
     reproduce.add_argument(
-        "--loss-normalizations", nargs="+", choices=NORMALIZATIONS, default=["step"], help="for the rs and reinforce arms"
+        "--loss-normalizations", nargs="+", choices=NORMALIZATIONS, default=["step"], help="for every arm but the sweep"
     )
     args = reproduce_checks(parser, parser.parse_args(argv))
     return args

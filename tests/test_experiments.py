@@ -115,6 +115,15 @@ def test_arm_configurations_come_from_the_paper_configs():
     args = experiments.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
     betas = {(spec.arm, spec.beta) for spec in experiments.build_specs(args)}
     assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10
+    args = experiments.parse_args(
+        ["reproduce", "--env", "CartPole", "--seeds", "2", "--arms", "reinforce_const", "sweep", "--betas", "1",
+         "--loss-normalizations", "step", "episode"]
+    )  # fmt: skip
+    runs = {(spec.arm, spec.loss_normalization, spec.seed) for spec in experiments.build_specs(args)}
+    assert runs == {("reinforce_const", norm, seed) for norm in ("step", "episode") for seed in (0, 1)} | {
+        ("sweep", "step", 0),
+        ("sweep", "step", 1),
+    }
 
 
 @pytest.mark.parametrize(
