@@ -40,9 +40,7 @@ class ActionProbability(BaseCallback):
         return True
 
     def _on_rollout_start(self) -> None:
-        with th.no_grad():
-            probs = self.model.policy.get_distribution(th.ones((1, 1))).distribution.probs
-        self.history.append(float(probs[0, self.action]))
+        self.history.append(RiskyChoiceEnv.action_probability(self.model.policy, self.action))
 
 
 def summarise(history: np.ndarray) -> dict[str, bool]:

@@ -10,7 +10,6 @@ the choice the exponential criterion prefers (the action with the larger certain
 import argparse
 
 import numpy as np
-import torch as th
 
 from sb3_rsreinforce import RSReinforce
 from sb3_rsreinforce.envs import RiskyChoiceEnv
@@ -33,9 +32,7 @@ def main() -> None:
         for seed in range(args.seeds):
             model = RSReinforce("MlpPolicy", RiskyChoiceEnv(), beta=beta, seed=seed)
             model.learn(args.updates * model.n_episodes)
-            with th.no_grad():
-                probs = model.policy.get_distribution(th.ones((1, 1))).distribution.probs
-            p_safe.append(float(probs[0, RiskyChoiceEnv.SAFE]))
+            p_safe.append(RiskyChoiceEnv.action_probability(model.policy, RiskyChoiceEnv.SAFE))
         learned = ", ".join(f"{p:.3f}" for p in p_safe)
         print(f"{beta:>6g} | {safe:>7.3f} | {risky:>9.3f} | {preferred:>17} | {learned} (mean {np.mean(p_safe):.3f})")
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -22,9 +21,7 @@ class SafeProbability(BaseCallback):
         return True
 
     def _on_rollout_start(self) -> None:
-        with th.no_grad():
-            distribution = self.model.policy.get_distribution(th.ones((1, 1)))
-        self.history.append(float(distribution.distribution.probs[0, RiskyChoiceEnv.SAFE]))
+        self.history.append(RiskyChoiceEnv.action_probability(self.model.policy, RiskyChoiceEnv.SAFE))
 
 
 def train_risky_choice(beta: float, seed: int, updates: int) -> tuple[RSReinforce, np.ndarray]:

@@ -3,7 +3,9 @@
 from typing import Any
 
 import numpy as np
+import torch as th
 from gymnasium import Env, spaces
+from stable_baselines3.common.policies import BasePolicy
 
 
 class RiskyChoiceEnv(Env[np.ndarray, np.int64]):
@@ -47,6 +49,17 @@ class RiskyChoiceEnv(Env[np.ndarray, np.int64]):
             return self.safe_reward, p * high + (1 - p) * low
         risky = (np.logaddexp(np.log(p) + beta * high, np.log1p(-p) + beta * low)) / beta
         return self.safe_reward, float(risky)
+
+    @staticmethod
+    def action_probability(policy: BasePolicy, action: int) -> float:
+        """
+        :param policy: a policy with a categorical distribution over this env's two actions (``model.policy``)
+        :param action: ``SAFE`` or ``RISKY``
+        :return: the probability that ``policy`` picks ``action`` on the env's one observation
+        """
+        with th.no_grad():
+            distribution = policy.get_distribution(th.ones((1, 1), device=policy.device))
+        return float(distribution.distribution.probs[0, action])
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
