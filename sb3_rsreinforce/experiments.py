@@ -51,6 +51,8 @@ ENVS = {"CartPole": "CartPole-v0", "Acrobot": "Acrobot-v1"}
 PAPER_BETA = {"CartPole": -0.01, "Acrobot": 0.01}
 THRESHOLD = {"CartPole": 195.0, "Acrobot": -100.0}
 ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const", "rs_rescaled", "sweep")
+RS_ARMS = ("rs", "rs_rescaled", "sweep")  # run zoo_configs/paper/rs.yml
+RESCALED_ARMS = ("rs_rescaled", "sweep")  # with rescale_weights=True
 DEFAULT_BETAS = (-1.0, -0.1, -0.01, -0.001, 0.001, 0.01, 0.1, 1.0)
 NORMALIZATIONS = ("step", "episode")
 EPISODES_PER_UPDATE = 10
@@ -84,14 +86,14 @@ class RunSpec:
 
 def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
     """RSReinforce keyword arguments of a run: its arm's paper config, with the run's beta and normalisation."""
-    arm_file = "rs" if spec.arm in ("sweep", "rs_rescaled") else spec.arm
+    arm_file = "rs" if spec.arm in RS_ARMS else spec.arm
     entry = dict(yaml.safe_load(config_path(f"paper/{arm_file}.yml").read_text())[ENVS[spec.env]])
     for key in ("n_envs", "n_timesteps", "normalize", "callback"):
         entry.pop(key, None)
     entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict, "nn": nn})  # the zoo's own string format
     entry["beta"] = spec.beta
     entry["loss_normalization"] = spec.loss_normalization
-    entry["rescale_weights"] = spec.arm in ("sweep", "rs_rescaled")
+    entry["rescale_weights"] = spec.arm in RESCALED_ARMS
     return entry
 
 
@@ -420,7 +422,7 @@ def build_specs(args: argparse.Namespace) -> list[RunSpec]:
     specs = []
     for env in args.env:
         for arm in args.arms:
-            betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm.startswith("rs") else 0.0]
+            betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm in RS_ARMS else 0.0]
             normalizations = ["step"] if arm == "sweep" else args.loss_normalizations
             for beta in betas:
                 for normalization in normalizations:
