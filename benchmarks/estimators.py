@@ -1,5 +1,5 @@
 """
-Which estimator? Exact bias and variance of each estimator on the tiny MDP (sb3_rsreinforce.envs.tiny_mdp).
+Which estimator? Exact bias and variance of each estimator on the tiny MDP (tests/tiny_mdp.py, a test oracle).
 
 Every trajectory is enumerated, so nothing here is sampled: for each beta, the exact gradient of
 J_beta = E[beta * exp(beta * R(tau))] (autograd through the exact expectation, SB3's policy class in float64) is
@@ -16,18 +16,22 @@ the algorithm's own code (``sb3_rsreinforce.common.maths.step_weights``). The po
 import argparse
 import copy
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from sb3_rsreinforce import RSReinforce
-from sb3_rsreinforce.envs import tiny_mdp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the tiny MDP is a test oracle, in tests/
+from tests import tiny_mdp
 
 BETAS = (-1.0, -0.1, -0.01, 0.01, 0.1, 1.0)
 GAMMA = 0.9
 BATCH = 10
 ESTIMATORS = {
     "reward_to_go (paper, Eq. 11; default)": {"estimator": "reward_to_go"},
-    "reward_to_go, gamma_t_weighting (Algorithm 1)": {"estimator": "reward_to_go", "gamma_t": True},
+    "reward_to_go, gamma_t_weighting (Algorithm 1)": {"estimator": "reward_to_go", "gamma_t_weighting": True},
     "reward_to_go, value baseline": {"estimator": "reward_to_go", "value_baseline": True},
     "episode (Eq. 15, unbiased)": {"estimator": "episode"},
     "episode, value baseline": {"estimator": "episode", "value_baseline": True},

@@ -108,7 +108,7 @@ def peak_memory(episode_length: int) -> dict[str, float]:
     before = _rss_bytes("VmRSS")
     model.learn(1)
     peak = _rss_bytes("VmHWM") - before
-    stored = model.rollout_buffer.n_steps
+    stored = model.rollout_buffer.n_recorded_steps
     buffer_bytes = sum(
         getattr(model.rollout_buffer, name).nbytes for name in ("_observations", "_actions", "_rewards", "_dones", "_recorded")
     )

@@ -119,7 +119,7 @@ def test_set_env_then_learn():
     model.learn(12)
     model.set_env(KnownRewardEnv((5.0, 5.0, 5.0)))
     model.learn(12, reset_num_timesteps=False)
-    assert model.rollout_buffer.returns[-1] == 5.0 and model.num_timesteps == 24
+    assert model.rollout_buffer.get().returns[-1] == 5.0 and model.num_timesteps == 24
 
 
 class LearningRateRecorder(BaseCallback):
@@ -163,7 +163,7 @@ def test_overflow_raises_a_clear_error_unless_weights_are_rescaled():
         RSReinforce("MlpPolicy", env, beta=1.0, n_episodes=2).learn(4)
     model = RSReinforce("MlpPolicy", env, beta=1.0, n_episodes=2, rescale_weights=True)
     model.learn(40)
-    np.testing.assert_allclose(model.rollout_buffer.weights, [1.0, np.exp(50.0 - 99.5)] * 2, rtol=1e-12)
+    np.testing.assert_allclose(model.rollout_buffer.get().weights, [1.0, np.exp(50.0 - 99.5)] * 2, rtol=1e-12)
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import torch as th
 from gymnasium import spaces
 
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
@@ -19,24 +20,27 @@ def fill(buffer: EpisodeRolloutBuffer) -> None:
 def test_gathers_recorded_episodes_env_by_env_and_grows():
     buffer = EpisodeRolloutBuffer(spaces.Box(-9, 9, (2,)), spaces.Discrete(2), n_envs=2, initial_capacity=2)
     fill(buffer)
-    assert buffer.capacity == 8 and buffer.n_steps == 7
+    assert buffer.capacity == 8 and buffer.n_recorded_steps == 7
     buffer.compute_returns_and_weights(gamma=0.5, beta=0.0)
-    np.testing.assert_array_equal(buffer.observations, [[0, 0], [1, 0], [0, 1], [1, 1], [2, 1], [3, 1], [4, 1]])
-    np.testing.assert_array_equal(buffer.episode_lengths, [2, 3, 2])
-    np.testing.assert_array_equal(buffer.rewards, [1, 1, 0, 10, 20, 30, 40])
-    # returns: env 0: [1 + 0.5, 1]; env 1: [0 + 0.5 * (10 + 0.5 * 20), 10 + 10, 20], [30 + 20, 40]
-    np.testing.assert_allclose(buffer.returns, [1.5, 1.0, 10.0, 20.0, 20.0, 50.0, 40.0])
     batch = buffer.get()
+    np.testing.assert_array_equal(batch.observations.numpy(), [[0, 0], [1, 0], [0, 1], [1, 1], [2, 1], [3, 1], [4, 1]])
+    np.testing.assert_array_equal(batch.episode_lengths, [2, 3, 2])
+    np.testing.assert_array_equal(batch.rewards, [1, 1, 0, 10, 20, 30, 40])
+    # returns: env 0: [1 + 0.5, 1]; env 1: [0 + 0.5 * (10 + 0.5 * 20), 10 + 10, 20], [30 + 20, 40]
+    np.testing.assert_allclose(batch.returns, [1.5, 1.0, 10.0, 20.0, 20.0, 50.0, 40.0])
+    np.testing.assert_allclose(batch.episode_returns, [1.5, 10.0, 50.0])
     assert batch.actions.dtype.is_floating_point is False and batch.actions.shape == (7,)
     np.testing.assert_array_equal(batch.actions.numpy(), [0, 1, 1, 0, 1, 0, 1])
-    np.testing.assert_allclose(batch.weights.numpy(), buffer.returns, rtol=1e-6)
+    np.testing.assert_allclose(batch.weights, batch.returns)  # beta == 0: the weight is the return
+    with pytest.raises(AttributeError):
+        batch.weights = np.zeros(7)  # frozen
 
 
 def test_reset_keeps_memory_and_forgets_steps():
     buffer = EpisodeRolloutBuffer(spaces.Box(-9, 9, (2,)), spaces.Discrete(2), n_envs=2, initial_capacity=2)
     fill(buffer)
     buffer.reset()
-    assert buffer.pos == 0 and buffer.capacity == 8 and buffer.n_steps == 0
+    assert buffer.pos == 0 and buffer.capacity == 8 and buffer.n_recorded_steps == 0
     with pytest.raises(RuntimeError, match="compute_returns_and_weights"):
         buffer.get()
 
@@ -54,6 +58,6 @@ def test_dict_observations_keep_their_dtypes():
     obs = {"image": np.full((1, 3, 4, 4), 7, dtype=np.uint8), "cue": np.array([2])}
     buffer.add(obs, np.array([[0.5, -0.5]]), np.array([1.0]), np.array([True]), np.array([True]))
     buffer.compute_returns_and_weights(gamma=0.9, beta=-0.1)
-    assert buffer.observations["image"].dtype == np.uint8 and buffer.observations["cue"].tolist() == [[2]]
     batch = buffer.get()
+    assert batch.observations["image"].dtype == th.uint8 and batch.observations["cue"].tolist() == [[2]]
     assert batch.actions.shape == (1, 2) and float(batch.weights[0]) == pytest.approx(-0.1 * np.exp(-0.1))

@@ -1,9 +1,10 @@
 """
 The estimators, proven against exact gradients on a tiny MDP whose every trajectory is enumerated
-(sb3_rsreinforce.envs.tiny_mdp), through the real SB3 policy class and, by sampling, the algorithm's own loss.
+(tests/tiny_mdp.py), through the real SB3 policy class and, by sampling, the algorithm's own loss.
 """
 
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -11,8 +12,8 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSReinforce
-from sb3_rsreinforce.envs import tiny_mdp
-from sb3_rsreinforce.envs.tiny_mdp import HORIZON, TinyMDPEnv
+from tests import tiny_mdp
+from tests.tiny_mdp import HORIZON, TinyMDPEnv
 
 GAMMA = 0.9
 BETAS = [-1.0, -0.3, 0.2, 1.0]
@@ -72,7 +73,8 @@ def test_at_beta_zero_reward_to_go_is_the_exact_gradient_of_the_expected_return(
     )
     # Discounted: exact with gamma^t weighting (Algorithm 1, line 8), not without.
     exact = tiny_mdp.exact_gradient(policy, 0.0, GAMMA)
-    np.testing.assert_allclose(tiny_mdp.expected_estimate(policy, enumerated_weights(0.0, gamma_t=True)), exact, rtol=1e-6)
+    with_gamma_t = tiny_mdp.expected_estimate(policy, enumerated_weights(0.0, gamma_t_weighting=True))
+    np.testing.assert_allclose(with_gamma_t, exact, rtol=1e-6)
     assert np.linalg.norm(tiny_mdp.expected_estimate(policy, enumerated_weights(0.0)) - exact) > 0.01 * np.linalg.norm(exact)
 
 
@@ -87,9 +89,9 @@ def test_gamma_t_option_matches_its_closed_form(beta):
     episode = np.repeat(rtg[:, :1], HORIZON, axis=1)
     for estimator, returns in (("reward_to_go", rtg), ("episode", episode)):
         hand = discount * (returns if beta == 0 else beta * np.exp(beta * returns))
-        np.testing.assert_allclose(enumerated_weights(beta, estimator=estimator, gamma_t=True), hand, rtol=1e-12)
+        np.testing.assert_allclose(enumerated_weights(beta, estimator=estimator, gamma_t_weighting=True), hand, rtol=1e-12)
         np.testing.assert_allclose(
-            tiny_mdp.expected_estimate(policy, enumerated_weights(beta, estimator=estimator, gamma_t=True)),
+            tiny_mdp.expected_estimate(policy, enumerated_weights(beta, estimator=estimator, gamma_t_weighting=True)),
             tiny_mdp.expected_estimate(policy, hand),
             rtol=1e-12,
         )
@@ -100,12 +102,12 @@ def test_gamma_t_option_matches_its_closed_form(beta):
 def test_a_state_dependent_baseline_leaves_the_expectation_unchanged(beta, estimator, gamma_t):
     policy = exact_policy()
     table = tiny_mdp.trajectories()
-    plain = tiny_mdp.expected_estimate(policy, enumerated_weights(beta, estimator=estimator, gamma_t=gamma_t))
+    plain = tiny_mdp.expected_estimate(policy, enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t))
     discount = GAMMA ** np.arange(HORIZON) if gamma_t else np.ones(HORIZON)
     state_baseline = np.array([0.7, -1.3])[table.states] * discount
-    with_baseline = enumerated_weights(beta, estimator=estimator, gamma_t=gamma_t) - state_baseline
+    with_baseline = enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t) - state_baseline
     np.testing.assert_allclose(tiny_mdp.expected_estimate(policy, with_baseline), plain, rtol=1e-9, atol=1e-12)
-    constant = enumerated_weights(beta, estimator=estimator, gamma_t=gamma_t, baseline=2.5)
+    constant = enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t, baseline=2.5)
     np.testing.assert_allclose(tiny_mdp.expected_estimate(policy, constant), plain, rtol=1e-9, atol=1e-12)
 
 
@@ -147,8 +149,9 @@ def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     beta = -1.0
     gradients = sampled_loss_gradients(2000, beta=beta, **options)
     estimator = options["estimator"]
+    gamma_t_weighting = options.get("gamma_t_weighting", False)
     exact_estimate = tiny_mdp.expected_estimate(
-        exact_policy(), enumerated_weights(beta, estimator=estimator, gamma_t=options.get("gamma_t_weighting", False))
+        exact_policy(), enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t_weighting)
     )
     # Every episode has HORIZON steps, so both normalisations make the loss -(1 / (10 * HORIZON)) * sum over
     # 10 episodes: its expected gradient is -E[estimate] / HORIZON.
@@ -181,7 +184,7 @@ def test_value_baseline_fits_the_exact_target_and_reduces_the_gradient_variance(
     for baseline in ("value", None):
         recorder = GradientRecorder(model.policy.action_net.parameters())
         model.policy.optimizer = recorder
-        model.baseline = baseline
+        model.weight_options = dataclasses.replace(model.weight_options, baseline=baseline)
         model.learn(1000 * 10 * HORIZON)
         variances[baseline] = np.trace(np.cov(np.array(recorder.gradients).T))
     print(f"gradient variance per batch: {variances}")

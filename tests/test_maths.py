@@ -59,7 +59,7 @@ def test_rescale_divides_by_the_largest_magnitude():
     returns = np.array([1.0, 2.0, 4.0])
     for beta in (-0.7, 0.7, 0.0):
         plain = exponential_weights(returns, beta)
-        rescaled = exponential_weights(returns, beta, rescale=True)
+        rescaled = exponential_weights(returns, beta, rescale_weights=True)
         np.testing.assert_allclose(rescaled, plain / np.max(np.abs(plain)), rtol=1e-14)
         assert np.max(np.abs(rescaled)) == pytest.approx(1.0)
 
@@ -73,7 +73,7 @@ def test_out_of_range_weights_raise_unless_rescaled(beta, returns, what):
     assert f"beta={beta}" in message and "rescale_weights=True" in message
     assert f"max |beta * R_t| = {max(abs(beta * r) for r in returns):.6g}" in message
 
-    rescaled = exponential_weights(np.array(returns), beta, rescale=True)
+    rescaled = exponential_weights(np.array(returns), beta, rescale_weights=True)
     assert np.all(np.isfinite(rescaled)) and np.max(np.abs(rescaled)) == 1.0
     # The ratio between the two weights is exp(beta * (R_0 - R_1)), computed without overflow.
     assert rescaled[0] / rescaled[1] == pytest.approx(math.exp(beta * (returns[0] - returns[1])), rel=1e-9)
@@ -82,7 +82,7 @@ def test_out_of_range_weights_raise_unless_rescaled(beta, returns, what):
 def test_extreme_beta_and_returns_with_rescale():
     returns = np.array([-1e6, 0.0, 1e6])
     for beta in (-50.0, 50.0):
-        weights = exponential_weights(returns, beta, rescale=True)
+        weights = exponential_weights(returns, beta, rescale_weights=True)
         assert np.all(np.isfinite(weights))
         assert np.max(np.abs(weights)) == 1.0
         assert np.all(np.sign(weights) == np.sign(beta)) or np.any(weights == 0)

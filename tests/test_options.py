@@ -12,19 +12,19 @@ from tests.envs import AlternatingEnv
 GAMMA = 0.9
 
 
-def hand_step_terms(rewards, lengths, beta, estimator, baseline, rescale, gamma_t, normalization):
+def hand_step_terms(rewards, lengths, beta, estimator, baseline, rescale_weights, gamma_t_weighting, loss_normalization):
     """Weights, discounts and loss coefficients written out by hand, episode by episode."""
     returns, discounts, coefficients, start = [], [], [], 0
     for length in lengths:
         episode = rewards[start : start + length]
         to_go = [sum(GAMMA ** (u - t) * episode[u] for u in range(t, length)) for t in range(length)]
         returns += to_go if estimator == "reward_to_go" else [to_go[0]] * length
-        discounts += [GAMMA**t if gamma_t else 1.0 for t in range(length)]
-        coefficients += [1 / sum(lengths) if normalization == "step" else 1 / (len(lengths) * length)] * length
+        discounts += [GAMMA**t if gamma_t_weighting else 1.0 for t in range(length)]
+        coefficients += [1 / sum(lengths) if loss_normalization == "step" else 1 / (len(lengths) * length)] * length
         start += length
     returns = np.array(returns)
     weights = returns if beta == 0 else beta * np.exp(beta * returns)
-    scale = np.max(np.abs(weights)) if rescale else 1.0
+    scale = np.max(np.abs(weights)) if rescale_weights else 1.0
     constant = baseline if isinstance(baseline, float) else 0.0
     return (weights - constant) / scale, np.array(discounts), np.array(coefficients)
 
@@ -53,12 +53,11 @@ class LossChecker(BaseCallback):
             self.logged.append((values["train/policy_loss"], values.get("train/value_loss", 0.0)))
 
     def _on_rollout_end(self) -> None:
-        buffer = self.model.rollout_buffer
-        weights, discounts, coefficients = hand_step_terms(buffer.rewards, buffer.episode_lengths, **self.options)
-        np.testing.assert_allclose(buffer.weights, weights, rtol=1e-10)
-        np.testing.assert_allclose(buffer.discounts, discounts, rtol=1e-12)
-        np.testing.assert_allclose(buffer.coefficients, coefficients, rtol=1e-12)
-        batch = buffer.get()
+        batch = self.model.rollout_buffer.get()
+        weights, discounts, coefficients = hand_step_terms(batch.rewards, batch.episode_lengths, **self.options)
+        np.testing.assert_allclose(batch.weights, weights, rtol=1e-10)
+        np.testing.assert_allclose(batch.gamma_t_factors, discounts, rtol=1e-12)
+        np.testing.assert_allclose(batch.loss_coefficients, coefficients, rtol=1e-12)
         with th.no_grad():
             values, log_prob, _ = self.model.policy.evaluate_actions(batch.observations, batch.actions)
         values = values.flatten().double().numpy()
@@ -88,9 +87,9 @@ def test_options_compose(estimator, baseline, rescale, gamma_t, normalization, b
         "beta": beta,
         "estimator": estimator,
         "baseline": baseline,
-        "rescale": rescale,
-        "gamma_t": gamma_t,
-        "normalization": normalization,
+        "rescale_weights": rescale,
+        "gamma_t_weighting": gamma_t,
+        "loss_normalization": normalization,
     }
     model = RSReinforce(
         "MlpPolicy",
@@ -109,7 +108,7 @@ def test_options_compose(estimator, baseline, rescale, gamma_t, normalization, b
     model.learn(60, callback=checker)
     assert len(checker.expected) == len(checker.logged) >= 4
     np.testing.assert_allclose(checker.logged, checker.expected, rtol=1e-5, atol=1e-7)
-    lengths = np.unique(model.rollout_buffer.episode_lengths)
+    lengths = np.unique(model.rollout_buffer.get().episode_lengths)
     assert set(lengths) == {1, 3}  # both episode lengths, so the two normalisations differ
     if baseline == "value":
         assert checker.logged[-1][1] > 0

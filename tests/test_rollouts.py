@@ -50,20 +50,14 @@ class BatchRecorder(BaseCallback):
 
     def _on_rollout_end(self) -> None:
         self.rollout_ends += 1
-        buffer = self.model.rollout_buffer
+        batch = self.model.rollout_buffer.get()
         self.batches.append(
-            {
-                "rewards": buffer.rewards.copy(),
-                "lengths": buffer.episode_lengths.copy(),
-                "returns": buffer.returns.copy(),
-                "weights": buffer.weights.copy(),
-            }
+            {"rewards": batch.rewards, "lengths": batch.episode_lengths, "returns": batch.returns, "weights": batch.weights}
         )
         # The loss train() must compute from this batch, with the weights computed here by hand.
-        hand_weights = th.as_tensor(self.beta * np.exp(self.beta * buffer.returns), dtype=th.float32)
+        hand_weights = th.as_tensor(self.beta * np.exp(self.beta * batch.returns), dtype=th.float32)
         if self.beta == 0:
-            hand_weights = th.as_tensor(buffer.returns, dtype=th.float32)
-        batch = buffer.get()
+            hand_weights = th.as_tensor(batch.returns, dtype=th.float32)
         with th.no_grad():
             log_prob = self.model.policy.get_distribution(batch.observations).log_prob(batch.actions)
         self.expected_losses.append(float(-(hand_weights * log_prob).mean()))

@@ -8,23 +8,39 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.utils import get_device, obs_as_tensor
 
-from sb3_rsreinforce.common.maths import step_weights
+from sb3_rsreinforce.common.maths import episode_start_indices, step_weights
+from sb3_rsreinforce.common.options import WeightOptions
 
 NumpyObs = np.ndarray | dict[str, np.ndarray]
 TensorObs = th.Tensor | dict[str, th.Tensor]
 
 
 class EpisodeBatch(NamedTuple):
-    """A batch of complete episodes as tensors, steps in storage order (env by env, episode by episode)."""
+    """
+    A batch of complete episodes, frozen: steps in storage order (env by env, episode by episode). The per-step
+    numbers are float64 NumPy arrays, as :func:`sb3_rsreinforce.common.maths.step_weights` computed them.
+    """
 
     observations: TensorObs
     actions: th.Tensor
-    weights: th.Tensor
-    """``w_t`` less the constant baseline, rescaled if asked (the learned baseline is subtracted in ``train``)."""
-    step_factors: th.Tensor
-    """``c_t * d_t``: the loss normalisation times ``gamma^t`` (or 1), the factor of step t's policy term."""
-    coefficients: th.Tensor
-    """``c_t``: the loss normalisation alone (for the value and entropy terms)."""
+    """Discrete actions as ``long``, flattened; others as stored."""
+    rewards: np.ndarray
+    episode_lengths: np.ndarray
+    returns: np.ndarray
+    """The return inside the exponential: ``R_t`` or ``R(tau)``."""
+    weights: np.ndarray
+    """``w_t`` less the constant baseline, rescaled if asked (a learned baseline is subtracted in ``train``)."""
+    gamma_t_factors: np.ndarray
+    """``d_t``: ``gamma^t`` with ``gamma_t_weighting``, else 1."""
+    loss_coefficients: np.ndarray
+    """``c_t``: the loss normalisation."""
+    log_scale: float
+    """``log`` of the positive factor the weights were divided by (0.0 without rescaling)."""
+
+    @property
+    def episode_returns(self) -> np.ndarray:
+        """The return inside the exponential at each episode's first step (``R(tau)`` for either estimator)."""
+        return self.returns[episode_start_indices(self.episode_lengths)]
 
 
 def _obs_dtype(space: spaces.Space) -> np.dtype:
@@ -40,8 +56,9 @@ class EpisodeRolloutBuffer:
     so its size follows the longest rollout seen, not a fixed ``n_steps``; :meth:`reset` keeps the memory.
 
     After the rollout, :meth:`compute_returns_and_weights` gathers the recorded steps, environment by environment
-    (each environment's recorded steps are whole consecutive episodes), into one flat batch, and computes the
-    reward-to-go and the exponential weights of every step (see :mod:`sb3_rsreinforce.common.maths`).
+    (each environment's recorded steps are whole consecutive episodes), into one flat, frozen
+    :class:`EpisodeBatch` with the returns and exponential weights of every step
+    (see :mod:`sb3_rsreinforce.common.maths`); :meth:`get` returns it.
 
     :param observation_space: observation space
     :param action_space: action space
@@ -85,17 +102,9 @@ class EpisodeRolloutBuffer:
         return np.zeros((capacity, self.n_envs, *self.obs_shape), dtype=_obs_dtype(self.observation_space))
 
     def reset(self) -> None:
-        """Forget the stored steps (the allocated memory is kept)."""
+        """Forget the stored steps and the batch (the allocated memory is kept)."""
         self.pos = 0
-        self.observations: NumpyObs | None = None
-        self.actions: np.ndarray | None = None
-        self.rewards: np.ndarray | None = None
-        self.episode_lengths: np.ndarray | None = None
-        self.returns: np.ndarray | None = None
-        self.weights: np.ndarray | None = None
-        self.discounts: np.ndarray | None = None
-        self.coefficients: np.ndarray | None = None
-        self.log_scale = 0.0
+        self.batch: EpisodeBatch | None = None
 
     def _grow(self) -> None:
         new_capacity = 2 * self.capacity
@@ -141,24 +150,18 @@ class EpisodeRolloutBuffer:
         self.pos += 1
 
     @property
-    def n_steps(self) -> int:
-        """Number of steps in the batch (recorded steps of all envs)."""
+    def n_recorded_steps(self) -> int:
+        """Number of steps recorded for the batch so far (all envs)."""
         return int(self._recorded[: self.pos].sum())
 
-    def compute_returns_and_weights(
-        self,
-        gamma: float,
-        beta: float,
-        rescale_weights: bool = False,
-        estimator: str = "reward_to_go",
-        baseline: float = 0.0,
-        gamma_t: bool = False,
-        loss_normalization: str = "step",
-    ) -> None:
+    def compute_returns_and_weights(self, gamma: float, beta: float, options: WeightOptions | None = None) -> None:
         """
-        Gather the recorded steps into a flat batch of complete episodes and compute, for every step,
-        the return inside the exponential (``returns``), the weight (``weights``), the ``discounts`` and the loss
-        ``coefficients`` (see :func:`sb3_rsreinforce.common.maths.step_weights` for the parameters).
+        Gather the recorded steps into a flat batch of complete episodes, with the returns, weights, ``gamma^t``
+        factors and loss coefficients of every step (:func:`sb3_rsreinforce.common.maths.step_weights`).
+
+        :param gamma: discount factor
+        :param beta: risk parameter
+        :param options: the weight options (default: ``WeightOptions()``)
         """
         # np.nonzero on the (n_envs, rows) view lists env 0's steps in time order, then env 1's, ...
         env_index, row_index = np.nonzero(self._recorded[: self.pos].T)
@@ -166,41 +169,26 @@ class EpisodeRolloutBuffer:
         last_step_of_each_env = np.flatnonzero(np.diff(env_index, append=-1))
         if len(dones) == 0 or not np.all(dones[last_step_of_each_env]):
             raise RuntimeError("the rollout buffer holds no episode, or an env's recorded steps end inside an episode")
-        episode_ends = np.flatnonzero(dones)
+        observations: NumpyObs
         if isinstance(self._observations, dict):
-            self.observations = {key: value[row_index, env_index] for key, value in self._observations.items()}
+            observations = {key: value[row_index, env_index] for key, value in self._observations.items()}
         else:
-            self.observations = self._observations[row_index, env_index]
-        self.actions = self._actions[row_index, env_index]
-        self.rewards = self._rewards[row_index, env_index]
-        self.episode_lengths = np.diff(episode_ends, prepend=-1)
-        self.returns, self.weights, self.discounts, self.coefficients, self.log_scale = step_weights(
-            self.rewards,
-            self.episode_lengths,
-            gamma=gamma,
-            beta=beta,
-            estimator=estimator,
-            baseline=baseline,
-            rescale=rescale_weights,
-            gamma_t=gamma_t,
-            normalization=loss_normalization,
+            observations = self._observations[row_index, env_index]
+        actions = th.as_tensor(self._actions[row_index, env_index], device=self.device)
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.long().flatten()
+        rewards = self._rewards[row_index, env_index]
+        episode_lengths = np.diff(np.flatnonzero(dones), prepend=-1)
+        self.batch = EpisodeBatch(
+            obs_as_tensor(observations, self.device),
+            actions,
+            rewards,
+            episode_lengths,
+            *step_weights(rewards, episode_lengths, gamma=gamma, beta=beta, options=options),
         )
 
     def get(self) -> EpisodeBatch:
-        """
-        :return: the whole batch as tensors on ``device``; discrete actions as ``long``, flattened.
-        """
-        if self.weights is None:
+        """:return: the batch of the last :meth:`compute_returns_and_weights`"""
+        if self.batch is None:
             raise RuntimeError("call compute_returns_and_weights() before get()")
-        assert self.observations is not None and self.actions is not None
-        assert self.discounts is not None and self.coefficients is not None
-        actions = th.as_tensor(self.actions, device=self.device)
-        if isinstance(self.action_space, spaces.Discrete):
-            actions = actions.long().flatten()
-        return EpisodeBatch(
-            observations=obs_as_tensor(self.observations, self.device),
-            actions=actions,
-            weights=th.as_tensor(self.weights, dtype=th.float32, device=self.device),
-            step_factors=th.as_tensor(self.coefficients * self.discounts, dtype=th.float32, device=self.device),
-            coefficients=th.as_tensor(self.coefficients, dtype=th.float32, device=self.device),
-        )
+        return self.batch

@@ -14,8 +14,9 @@ Notation (Noorani & Baras, CDC 2021):
   (Eq. 15), the exact gradient of ``E[beta * exp(beta * R(tau))]``.
 
 The loss of a batch is ``-sum_t c_t * d_t * (w_t - b(s_t)) * log pi(a_t | s_t)``: ``c_t`` the loss normalisation
-(:func:`loss_coefficients`), ``d_t`` 1 or ``gamma^t`` (Algorithm 1, line 8), ``b`` a baseline.
-:func:`step_weights` computes everything but a learned baseline.
+(:func:`loss_coefficients`), ``d_t`` 1 or ``gamma^t`` (Algorithm 1, line 8: the ``gamma_t_weighting`` option), ``b``
+a baseline. :func:`step_weights` computes everything but a learned baseline, for the options of a
+:class:`~sb3_rsreinforce.common.options.WeightOptions`.
 """
 
 from collections.abc import Sequence
@@ -23,8 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-ESTIMATORS = ("reward_to_go", "episode")
-LOSS_NORMALIZATIONS = ("step", "episode")
+from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS, WeightOptions
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -92,7 +92,7 @@ def weight_log_scale(returns: np.ndarray, beta: float) -> float:
     return float(np.max(log_abs_weights(returns, beta)))
 
 
-def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False) -> np.ndarray:
+def exponential_weights(returns: np.ndarray, beta: float, rescale_weights: bool = False) -> np.ndarray:
     """
     The exponential transform of the returns that replaces the advantage.
 
@@ -105,16 +105,16 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False)
       ``beta -> 0``. So ``w = R`` is the continuous extension at 0, and for small ``beta`` the update is, up to a
       positive scale (which Adam removes), REINFORCE with the constant baseline ``-1/beta``.
 
-    With ``rescale=True`` every weight is divided by the batch's largest ``|w|``: one positive factor per batch,
+    With ``rescale_weights=True`` every weight is divided by the batch's largest ``|w|``: one positive factor per batch,
     so the gradient's direction is unchanged, the largest weight is exactly ``+-1`` and nothing overflows or
     vanishes for any finite ``beta`` and returns (weights smaller than ``1e-308`` times the largest become 0).
 
-    With ``rescale=False`` a weight that is not finite in float32 (the policy's dtype), or a batch whose weights
+    With ``rescale_weights=False`` a weight that is not finite in float32 (the policy's dtype), or a batch whose weights
     all underflow to 0, raises :class:`ExponentialWeightError` naming ``beta`` and ``max |beta * R_t|``.
 
     :param returns: returns ``R_t`` (reward-to-go or episode returns), any shape
     :param beta: risk parameter (finite)
-    :param rescale: divide the weights by the batch's largest ``|w|``
+    :param rescale_weights: divide the weights by the batch's largest ``|w|``
     :return: float64 weights, same shape as ``returns``
     """
     returns = np.asarray(returns, dtype=np.float64)
@@ -123,14 +123,14 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False)
     if not np.all(np.isfinite(returns)):
         raise ExponentialWeightError(f"non-finite returns in the batch (beta={beta}): check the environment's rewards")
     if beta == 0:
-        return returns / np.exp(weight_log_scale(returns, beta)) if rescale else returns.copy()
+        return returns / np.exp(weight_log_scale(returns, beta)) if rescale_weights else returns.copy()
 
     log_abs = log_abs_weights(returns, beta)
-    if rescale:
+    if rescale_weights:
         log_abs = log_abs - weight_log_scale(returns, beta)
     with np.errstate(over="ignore", under="ignore"):
         weights = np.sign(beta) * np.exp(log_abs)
-    if not rescale:
+    if not rescale_weights:
         largest = np.max(np.abs(weights))
         if not np.isfinite(largest) or largest > FLOAT32_MAX or np.float32(largest) == 0:
             what = "overflow" if not (np.isfinite(largest) and largest <= FLOAT32_MAX) else "underflow to 0"
@@ -143,7 +143,7 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale: bool = False)
     return weights
 
 
-def episode_starts(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
+def episode_start_indices(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
     """:return: the index of each episode's first step in the flat batch"""
     lengths = np.asarray(episode_lengths, dtype=np.int64)
     return np.cumsum(lengths) - lengths
@@ -152,7 +152,7 @@ def episode_starts(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
 def step_index(episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
     """:return: ``t``, the position of every step inside its own episode (0 at each episode's start)"""
     lengths = np.asarray(episode_lengths, dtype=np.int64)
-    return np.arange(int(lengths.sum())) - np.repeat(episode_starts(lengths), lengths)
+    return np.arange(int(lengths.sum())) - np.repeat(episode_start_indices(lengths), lengths)
 
 
 def episode_returns(rewards: np.ndarray, episode_lengths: Sequence[int] | np.ndarray, gamma: float) -> np.ndarray:
@@ -160,10 +160,10 @@ def episode_returns(rewards: np.ndarray, episode_lengths: Sequence[int] | np.nda
     :return: for every step, the discounted return ``R(tau) = sum_t gamma^t r_t`` of its whole episode
     """
     lengths = _check_lengths(len(np.asarray(rewards).reshape(-1)), episode_lengths)
-    return np.repeat(reward_to_go(rewards, lengths, gamma)[episode_starts(lengths)], lengths)
+    return np.repeat(reward_to_go(rewards, lengths, gamma)[episode_start_indices(lengths)], lengths)
 
 
-def loss_coefficients(episode_lengths: Sequence[int] | np.ndarray, normalization: str = "step") -> np.ndarray:
+def loss_coefficients(episode_lengths: Sequence[int] | np.ndarray, loss_normalization: str = "step") -> np.ndarray:
     """
     The factor ``c_t`` of each step's term in the loss ``-sum_t c_t * weight_t * log pi(a_t | s_t)``.
 
@@ -172,15 +172,15 @@ def loss_coefficients(episode_lengths: Sequence[int] | np.ndarray, normalization
       episodes (every episode weighs the same, as in the authors' code).
 
     :param episode_lengths: the batch's episode lengths
-    :param normalization: ``"step"`` or ``"episode"``
+    :param loss_normalization: ``"step"`` or ``"episode"``
     :return: float64 array, one per step, summing to 1
     """
     lengths = np.asarray(episode_lengths, dtype=np.int64)
-    if normalization == "step":
+    if loss_normalization == "step":
         return np.full(int(lengths.sum()), 1.0 / lengths.sum())
-    if normalization == "episode":
+    if loss_normalization == "episode":
         return np.repeat(1.0 / (len(lengths) * lengths), lengths)
-    raise ValueError(f"normalization must be one of {LOSS_NORMALIZATIONS}, got {normalization!r}")
+    raise ValueError(f"loss_normalization must be one of {LOSS_NORMALIZATIONS}, got {loss_normalization!r}")
 
 
 class StepWeights(NamedTuple):
@@ -190,9 +190,9 @@ class StepWeights(NamedTuple):
     """The return inside the exponential: ``R_t`` (``"reward_to_go"``) or ``R(tau)`` (``"episode"``)."""
     weights: np.ndarray
     """``w_t`` minus the constant baseline, divided by ``exp(log_scale)``."""
-    discounts: np.ndarray
-    """``gamma^t`` with ``gamma_t=True``, else 1."""
-    coefficients: np.ndarray
+    gamma_t_factors: np.ndarray
+    """``d_t``: ``gamma^t`` with ``gamma_t_weighting``, else 1."""
+    loss_coefficients: np.ndarray
     """The loss normalisation ``c_t``."""
     log_scale: float
     """``log`` of the positive factor the weights were divided by (0.0 without rescaling)."""
@@ -203,41 +203,35 @@ def step_weights(
     episode_lengths: Sequence[int] | np.ndarray,
     gamma: float,
     beta: float,
-    estimator: str = "reward_to_go",
-    baseline: float = 0.0,
-    rescale: bool = False,
-    gamma_t: bool = False,
-    normalization: str = "step",
+    options: WeightOptions | None = None,
 ) -> StepWeights:
     """
     The per-step weights of a batch of complete episodes.
 
     ``weights = (w_t - baseline) / exp(log_scale)`` with ``w_t = beta * exp(beta * R)`` (``R = R_t`` for the
     paper's reward-to-go estimator, Eq. 11; ``R = R(tau)`` for the whole-episode estimator, Eq. 15) or ``w_t = R``
-    at ``beta == 0``. With ``rescale``, ``exp(log_scale)`` is the batch's largest ``|w_t|`` (before the baseline),
-    so the constant baseline is taken in the weights' own units and divided by the same factor.
+    at ``beta == 0``. With ``rescale_weights``, ``exp(log_scale)`` is the batch's largest ``|w_t|`` (before the
+    baseline), so a constant baseline is taken in the weights' own units and divided by the same factor.
 
     :param rewards: rewards of the batch's steps, episodes one after the other
     :param episode_lengths: the episodes' lengths
     :param gamma: discount factor
     :param beta: risk parameter
-    :param estimator: ``"reward_to_go"`` or ``"episode"``
-    :param baseline: a constant subtracted from every ``w_t``
-    :param rescale: divide by the batch's largest ``|w_t|``
-    :param gamma_t: discount step ``t``'s term by ``gamma^t`` (Algorithm 1, line 8)
-    :param normalization: loss normalisation, see :func:`loss_coefficients`
+    :param options: the estimator, constant baseline, ``gamma_t_weighting``, loss normalisation and rescaling
+        (default: ``WeightOptions()``); a learned baseline is ignored here
     """
+    options = WeightOptions() if options is None else options
     lengths = _check_lengths(len(np.asarray(rewards).reshape(-1)), episode_lengths)
-    if estimator == "reward_to_go":
+    if options.estimator == "reward_to_go":  # Eq. 11
         returns = reward_to_go(rewards, lengths, gamma)
-    elif estimator == "episode":
+    else:  # Eq. 15
         returns = episode_returns(rewards, lengths, gamma)
-    else:
-        raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    weights = exponential_weights(returns, beta, rescale=rescale)
-    log_scale = weight_log_scale(returns, beta) if rescale else 0.0
+    weights = exponential_weights(returns, beta, rescale_weights=options.rescale_weights)
+    log_scale = weight_log_scale(returns, beta) if options.rescale_weights else 0.0
+    baseline = options.constant_baseline
     if baseline != 0:
         with np.errstate(under="ignore"):
             weights = weights - np.sign(baseline) * np.exp(np.log(abs(baseline)) - log_scale)
-    discounts = gamma ** step_index(lengths).astype(np.float64) if gamma_t else np.ones(len(returns))
-    return StepWeights(returns, weights, discounts, loss_coefficients(lengths, normalization), log_scale)
+    ones = np.ones(len(returns))
+    gamma_t_factors = gamma ** step_index(lengths).astype(np.float64) if options.gamma_t_weighting else ones
+    return StepWeights(returns, weights, gamma_t_factors, loss_coefficients(lengths, options.loss_normalization), log_scale)

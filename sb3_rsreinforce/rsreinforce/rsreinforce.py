@@ -5,8 +5,6 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.distributions import CategoricalDistribution
-from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -14,33 +12,36 @@ from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
-from sb3_rsreinforce.common.checks import (
-    check_baseline,
-    check_bool,
-    check_choice,
-    check_learning_rate,
-    check_positive_int,
-    check_positive_real,
-    check_real,
-)
-from sb3_rsreinforce.common.maths import ESTIMATORS, LOSS_NORMALIZATIONS, episode_starts
-from sb3_rsreinforce.common.risk import kish_ess, return_statistics
+from sb3_rsreinforce.common.checks import check_bool, check_learning_rate, check_positive_int, check_positive_real, check_real
+from sb3_rsreinforce.common.options import WeightOptions
+from sb3_rsreinforce.common.policies import sample_actions
+from sb3_rsreinforce.common.risk import kish_ess
+from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
 
-RISK_LAYOUT = {
-    "Risk": {
-        "Returns: mean, certainty equivalent, CVaR, min": [
-            "Multiline",
-            ["rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "rollout/ep_rew_min"],
-        ],
-        "Weights: mean, std, effective sample size": [
-            "Multiline",
-            ["train/weight_mean", "train/weight_std", "train/weight_ess"],
-        ],
-    }
-}
-"""TensorBoard custom-scalars layout written once per run (the "Risk" category)."""
+
+def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """
+    The policy's keyword arguments with RSReinforce's default optimizer: Adam with ``amsgrad=True`` (and SB3's
+    ``eps=1e-5``), unless ``policy_kwargs`` chooses another optimizer. Applied when the policy is built, so that the
+    saved ``policy_kwargs`` are the user's own (``load(..., policy_kwargs=...)`` compares them).
+
+    Without a baseline and with beta < 0 every weight has the same sign, so a batch in which a nearly
+    deterministic policy repeats its favourite action pushes that action down by a tiny, consistent gradient,
+    while the correction comes from rare large gradients (when another action is sampled). Plain Adam's
+    second-moment estimate forgets those rare gradients within ~1/(1 - beta2) updates and then turns the tiny
+    consistent push into full-size steps: the policy leaves the optimum it had learned. AMSGrad keeps the
+    running maximum of the second moment (Reddi et al., "On the Convergence of Adam and Beyond", ICLR 2018,
+    whose counterexample is this rare-large/frequent-small pattern), which removes that drift.
+    Pass ``policy_kwargs=dict(optimizer_kwargs=dict(amsgrad=False))`` for the paper's plain Adam.
+
+    :param policy_kwargs: the user's policy keyword arguments
+    """
+    if policy_kwargs.get("optimizer_class", th.optim.Adam) is not th.optim.Adam:
+        return policy_kwargs
+    optimizer_kwargs = {"eps": 1e-5, "amsgrad": True, **(policy_kwargs.get("optimizer_kwargs") or {})}
+    return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
 
 
 class RSReinforce(OnPolicyAlgorithm):
@@ -105,7 +106,7 @@ class RSReinforce(OnPolicyAlgorithm):
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
     :param policy_kwargs: additional arguments to be passed to the policy on creation. Unless they choose another
-        optimizer, the policy uses Adam with ``amsgrad=True`` and ``eps=1e-5`` (see ``_default_optimizer``)
+        optimizer, the policy uses Adam with ``amsgrad=True`` and ``eps=1e-5`` (see :func:`default_optimizer_kwargs`)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages (such as device or wrappers used), 2 for
         debug messages
     :param seed: Seed for the pseudo random generators
@@ -154,15 +155,11 @@ class RSReinforce(OnPolicyAlgorithm):
         # Validate before the base class builds the environment, so that bad input fails fast and clearly.
         beta = check_real("beta", beta)
         n_episodes = check_positive_int("n_episodes", n_episodes)
-        rescale_weights = check_bool("rescale_weights", rescale_weights)
+        weight_options = WeightOptions(estimator, baseline, gamma_t_weighting, loss_normalization, rescale_weights)
         episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
         cvar_alpha = check_real("cvar_alpha", cvar_alpha)
         if not 0 < cvar_alpha <= 1:
             raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
-        estimator = check_choice("estimator", estimator, ESTIMATORS)
-        baseline = check_baseline(baseline)
-        gamma_t_weighting = check_bool("gamma_t_weighting", gamma_t_weighting)
-        loss_normalization = check_choice("loss_normalization", loss_normalization, LOSS_NORMALIZATIONS)
         learning_rate = check_learning_rate(learning_rate)
         if max_grad_norm is not None:
             max_grad_norm = check_positive_real("max_grad_norm", max_grad_norm)
@@ -174,7 +171,7 @@ class RSReinforce(OnPolicyAlgorithm):
             policy,
             env,
             learning_rate=learning_rate,
-            n_steps=1,  # unused: a rollout is n_episodes complete episodes
+            n_steps=1,  # unused: a rollout is n_episodes complete episodes, however many steps they take
             gamma=check_real("gamma", gamma, 0.0, 1.0),
             gae_lambda=1.0,  # unused: Monte Carlo returns
             ent_coef=check_real("ent_coef", ent_coef),
@@ -193,42 +190,36 @@ class RSReinforce(OnPolicyAlgorithm):
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
-        self.policy_kwargs = self._default_optimizer(self.policy_kwargs)
-        self._tensorboard_run_dir: str | None = None
         self.beta = beta
         self.n_episodes = n_episodes
-        self.rescale_weights = rescale_weights
+        self.weight_options = weight_options
         self.episode_step_cap = episode_step_cap
         self.cvar_alpha = cvar_alpha
-        self.estimator = estimator
-        self.baseline = baseline
-        self.gamma_t_weighting = gamma_t_weighting
-        self.loss_normalization = loss_normalization
+        self._tensorboard_run: str | None = None
 
-        if self.env is not None:
-            self._warn_about_env(self.env)
         if _init_setup_model:
             self._setup_model()
 
-    @staticmethod
-    def _default_optimizer(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
-        """
-        Adam with ``amsgrad=True`` (and SB3's ``eps=1e-5``) unless ``policy_kwargs`` chooses another optimizer.
+    # The weight options, read one by one (they are set together, at construction, as one frozen WeightOptions).
+    @property
+    def estimator(self) -> str:
+        return self.weight_options.estimator
 
-        Without a baseline and with beta < 0 every weight has the same sign, so a batch in which a nearly
-        deterministic policy repeats its favourite action pushes that action down by a tiny, consistent gradient,
-        while the correction comes from rare large gradients (when another action is sampled). Plain Adam's
-        second-moment estimate forgets those rare gradients within ~1/(1 - beta2) updates and then turns the tiny
-        consistent push into full-size steps: the policy leaves the optimum it had learned. AMSGrad keeps the
-        running maximum of the second moment (Reddi et al., "On the Convergence of Adam and Beyond", ICLR 2018,
-        whose counterexample is this rare-large/frequent-small pattern), which removes that drift.
-        Pass ``policy_kwargs=dict(optimizer_kwargs=dict(amsgrad=False))`` for the paper's plain Adam.
-        """
-        optimizer_class = policy_kwargs.get("optimizer_class", th.optim.Adam)
-        if optimizer_class is not th.optim.Adam:
-            return policy_kwargs
-        optimizer_kwargs = {"eps": 1e-5, "amsgrad": True, **(policy_kwargs.get("optimizer_kwargs") or {})}
-        return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
+    @property
+    def baseline(self) -> str | float | None:
+        return self.weight_options.baseline
+
+    @property
+    def gamma_t_weighting(self) -> bool:
+        return self.weight_options.gamma_t_weighting
+
+    @property
+    def loss_normalization(self) -> str:
+        return self.weight_options.loss_normalization
+
+    @property
+    def rescale_weights(self) -> bool:
+        return self.weight_options.rescale_weights
 
     def _warn_about_env(self, env: VecEnv) -> None:
         if self.n_episodes % env.num_envs != 0:
@@ -236,17 +227,19 @@ class RSReinforce(OnPolicyAlgorithm):
                 f"n_episodes={self.n_episodes} is not a multiple of n_envs={env.num_envs}: some envs will idle at the "
                 "end of each rollout (their steps are taken but not learned from).",
                 UserWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
         if self._vec_normalize_env is not None and self._vec_normalize_env.norm_reward:
             warnings.warn(
                 "VecNormalize(norm_reward=True) rescales the rewards, which changes what beta means in exp(beta * R). "
                 "Use norm_reward=False with RSReinforce.",
                 UserWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
 
     def _setup_model(self) -> None:
+        if self.env is not None:  # here, not in __init__: load() sets the saved n_episodes before it calls this
+            self._warn_about_env(self.env)
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
 
@@ -260,7 +253,11 @@ class RSReinforce(OnPolicyAlgorithm):
             **self.rollout_buffer_kwargs,
         )
         self.policy = self.policy_class(  # type: ignore[assignment]
-            self.observation_space, self.action_space, self.lr_schedule, use_sde=self.use_sde, **self.policy_kwargs
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            use_sde=self.use_sde,
+            **default_optimizer_kwargs(self.policy_kwargs),
         )
         self.policy = self.policy.to(self.device)
         self._maybe_recommend_cpu()
@@ -279,7 +276,7 @@ class RSReinforce(OnPolicyAlgorithm):
     ) -> bool:
         """
         Collect ``n_episodes`` complete episodes with the current policy into ``rollout_buffer``
-        (see the class docstring for which episodes form the batch).
+        (see the class docstring for which episodes form the batch), and compute their weights.
 
         :param env: The training environment
         :param callback: Callback that will be called at each step
@@ -291,13 +288,14 @@ class RSReinforce(OnPolicyAlgorithm):
         assert self._last_obs is not None, "No previous observation was provided"
         self.policy.set_training_mode(False)
         n_envs = env.num_envs
+        # On-policy batches: an episode in progress began under an older policy, so every env starts afresh.
         if not np.all(self._last_episode_starts):
-            # Episodes in progress began under an older policy: restart every env, so the batch is on-policy.
             self._last_obs = env.reset()  # type: ignore[assignment]
             self._last_episode_starts = np.ones(n_envs, dtype=bool)
 
         rollout_buffer.reset()
-        recording = np.arange(n_envs) < self.n_episodes  # the first episodes to start join the batch
+        # An episode joins the batch when it starts, while fewer than n_episodes have joined: the first n_envs now.
+        recording = np.arange(n_envs) < self.n_episodes
         n_joined = int(recording.sum())
         episode_steps = np.zeros(n_envs, dtype=np.int64)
         if self.use_sde:
@@ -305,13 +303,14 @@ class RSReinforce(OnPolicyAlgorithm):
 
         callback.on_rollout_start()
 
-        n_steps = 0
+        n_steps = 0  # vec-env steps of this rollout
         while recording.any():
             if self.use_sde and self.sde_sample_freq > 0 and n_steps % self.sde_sample_freq == 0:
                 self.policy.reset_noise(n_envs)
 
+            # Sample a_t ~ pi(. | s_t) for every env.
             with th.inference_mode():
-                actions = self._sample_actions(obs_as_tensor(self._last_obs, self.device))  # type: ignore[arg-type]
+                actions = sample_actions(self.policy, obs_as_tensor(self._last_obs, self.device))  # type: ignore[arg-type]
             actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
 
             clipped_actions = actions
@@ -331,6 +330,7 @@ class RSReinforce(OnPolicyAlgorithm):
             self._update_info_buffer(infos, dones)
             n_steps += 1
 
+            # Store the step of every env; only the steps of episodes in the batch are learned from.
             rollout_buffer.add(self._last_obs, actions, rewards, dones, recording)  # type: ignore[arg-type]
             episode_steps += recording
             for idx in np.flatnonzero(dones):  # env idx starts a new episode: does it join the batch?
@@ -348,40 +348,14 @@ class RSReinforce(OnPolicyAlgorithm):
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
 
-        rollout_buffer.compute_returns_and_weights(
-            self.gamma,
-            self.beta,
-            rescale_weights=self.rescale_weights,
-            estimator=self.estimator,
-            baseline=self.baseline if isinstance(self.baseline, float) else 0.0,
-            gamma_t=self.gamma_t_weighting,
-            loss_normalization=self.loss_normalization,
-        )
+        # Eq. 11 (estimator="reward_to_go"): w_t = beta * exp(beta * R_t), R_t the discounted reward-to-go;
+        # Eq. 15 (estimator="episode"): w_t = beta * exp(beta * R(tau)). In log space, float64 (common/maths.py).
+        rollout_buffer.compute_returns_and_weights(self.gamma, self.beta, self.weight_options)
 
         callback.update_locals(locals())
         callback.on_rollout_end()
 
         return True
-
-    def _sample_actions(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
-        """
-        One policy forward and a sample: ``self.policy.get_distribution(obs).get_actions()``.
-
-        For SB3's own ``ActorCriticPolicy.get_distribution`` with a categorical distribution (Discrete actions, the
-        common case) the same computation is done without building the two distribution objects, which cost more
-        than the network: the same logits, and ``torch.multinomial`` on their softmax, as
-        ``torch.distributions.Categorical.sample`` does (so the random stream, and what is learned, are the same:
-        ``tests/test_reference.py``).
-        """
-        policy = self.policy
-        if (
-            isinstance(policy.action_dist, CategoricalDistribution)
-            and type(policy).get_distribution is ActorCriticPolicy.get_distribution
-        ):
-            features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
-            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
-            return th.multinomial(th.softmax(logits, dim=-1), 1, True).squeeze(-1)
-        return policy.get_distribution(obs).get_actions()
 
     def train(self) -> None:
         """
@@ -393,22 +367,28 @@ class RSReinforce(OnPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
 
         batch = self.rollout_buffer.get()
-        weights = batch.weights
-        if self.baseline == "value":
+
+        def as_tensor(values: np.ndarray) -> th.Tensor:
+            return th.as_tensor(values, dtype=th.float32, device=self.device)
+
+        weights, coefficients = as_tensor(batch.weights), as_tensor(batch.loss_coefficients)
+        if self.weight_options.value_baseline:
             values, log_prob, entropy = self.policy.evaluate_actions(batch.observations, batch.actions)
             values = values.flatten()
-            # The baseline comes from the parameters before this step, which did not see this batch: unbiased.
-            value_loss = (batch.coefficients * (values - weights) ** 2).sum()
+            # The value head regresses the weights; c_t-weighted MSE.
+            value_loss = (coefficients * (values - weights) ** 2).sum()
+            # b(s_t) = V(s_t), from the parameters before this step, which did not see this batch: unbiased.
             weights = weights - values.detach()
         else:
             distribution = self.policy.get_distribution(batch.observations)
             log_prob, entropy = distribution.log_prob(batch.actions), distribution.entropy()
 
-        policy_loss = -(batch.step_factors * weights * log_prob).sum()
+        # Theorem 1: the gradient of J_beta is E[sum_t w_t * grad log pi(a_t | s_t)]; c_t normalises, d_t discounts.
+        policy_loss = -(as_tensor(batch.loss_coefficients * batch.gamma_t_factors) * weights * log_prob).sum()
         # Entropy loss favours exploration; approximate it by -log_prob when there is no analytical form
-        entropy_loss = (batch.coefficients * (log_prob if entropy is None else -entropy)).sum()
+        entropy_loss = (coefficients * (log_prob if entropy is None else -entropy)).sum()
         loss = policy_loss + self.ent_coef * entropy_loss
-        if self.baseline == "value":
+        if self.weight_options.value_baseline:
             loss = loss + self.vf_coef * value_loss
 
         self.policy.optimizer.zero_grad()
@@ -418,21 +398,18 @@ class RSReinforce(OnPolicyAlgorithm):
         self.policy.optimizer.step()
 
         self._n_updates += 1
-        step_weights = self.rollout_buffer.weights
-        assert step_weights is not None
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/policy_loss", policy_loss.item())
         self.logger.record("train/entropy_loss", entropy_loss.item())
-        if self.baseline == "value":
+        if self.weight_options.value_baseline:
             self.logger.record("train/value_loss", value_loss.item())
         self.logger.record("train/grad_norm", grad_norm.item())
-        self.logger.record("train/n_episodes", len(self.rollout_buffer.episode_lengths))  # type: ignore[arg-type]
+        self.logger.record("train/n_episodes", len(batch.episode_lengths))
         self.logger.record("train/beta", self.beta)
-        self.logger.record("train/weight_mean", float(np.mean(step_weights)))
-        self.logger.record("train/weight_std", float(np.std(step_weights)))
+        self.logger.record("train/weight_mean", float(np.mean(batch.weights)))
+        self.logger.record("train/weight_std", float(np.std(batch.weights)))
         # How many episodes really drive the update: Kish ESS of exp(beta * R(tau)) over the batch's episodes.
-        episode_returns = self.rollout_buffer.returns[episode_starts(self.rollout_buffer.episode_lengths)]  # type: ignore[index, arg-type]
-        self.logger.record("train/weight_ess", kish_ess(self.beta * episode_returns))
+        self.logger.record("train/weight_ess", kish_ess(self.beta * batch.episode_returns))
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
 
@@ -445,10 +422,7 @@ class RSReinforce(OnPolicyAlgorithm):
         :param iteration: Current logging iteration
         """
         assert self.ep_info_buffer is not None
-        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
-            stats = return_statistics(np.array([info["r"] for info in self.ep_info_buffer]), self.beta, self.cvar_alpha)
-            for name in ("std", "min", "cvar", "certainty_equiv"):
-                self.logger.record(f"rollout/ep_rew_{name}", stats[name])
+        record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
         super().dump_logs(iteration)
 
     def _setup_learn(
@@ -462,34 +436,18 @@ class RSReinforce(OnPolicyAlgorithm):
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
-        for output in self.logger.output_formats:
-            if isinstance(output, TensorBoardOutputFormat) and output.writer.log_dir != self._tensorboard_run_dir:
-                self._write_tensorboard_run_header(output)
-        return total_timesteps, callback
-
-    def _write_tensorboard_run_header(self, output: TensorBoardOutputFormat) -> None:
-        """Once per TensorBoard run: the "Risk" custom-scalars layout, and the HParams of this run."""
-        self._tensorboard_run_dir = output.writer.log_dir
-        output.writer.add_custom_scalars(RISK_LAYOUT)
-        baseline = "none" if self.baseline is None else str(self.baseline)
         hparams = {
             "beta": self.beta,
             "learning_rate": float(self.lr_schedule(1.0)),
             "n_episodes": self.n_episodes,
             "gamma": self.gamma,
-            "estimator": self.estimator,
-            "baseline": baseline,
-            "gamma_t_weighting": self.gamma_t_weighting,
-            "loss_normalization": self.loss_normalization,
-            "rescale_weights": self.rescale_weights,
+            **self.weight_options.hparams(),
         }
-        # TensorBoard's HParams tab shows the last value of these scalar tags in each run: the final mean return
-        # and certainty equivalent (the 0.0 here is SB3's required placeholder, not written as a scalar).
-        metrics = {"rollout/ep_rew_mean": 0.0, "rollout/ep_rew_certainty_equiv": 0.0}
-        self.logger.record("hparams", HParam(hparams, metrics), exclude=("stdout", "log", "json", "csv"))
+        self._tensorboard_run = write_run_header(self.logger, hparams, self._tensorboard_run)
+        return total_timesteps, callback
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_tensorboard_run_dir"]
+        return [*super()._excluded_save_params(), "_tensorboard_run"]
 
     def learn(
         self: SelfRSReinforce,

@@ -17,6 +17,7 @@ from gymnasium import Env, spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_rsreinforce.common.maths import step_weights
+from sb3_rsreinforce.common.options import WeightOptions
 
 HORIZON = 3
 START = np.array([0.7, 0.3])
@@ -105,13 +106,14 @@ def set_policy_point(policy: ActorCriticPolicy) -> ActorCriticPolicy:
 def estimator_weights(beta: float, gamma: float, **options: Any) -> np.ndarray:
     """
     The per-step weights that :func:`sb3_rsreinforce.common.maths.step_weights` (the algorithm's own code) gives
-    every trajectory, times ``gamma^t`` when ``gamma_t=True``: shape (K, HORIZON).
+    every trajectory, times ``gamma^t`` when ``gamma_t_weighting=True``: shape (K, HORIZON).
 
-    :param options: ``estimator``, ``baseline``, ``gamma_t``, ... as for ``step_weights``
+    :param options: ``estimator``, ``baseline``, ``gamma_t_weighting``, ...: the fields of ``WeightOptions``
     """
     rewards = trajectories().rewards
-    result = step_weights(rewards.reshape(-1), np.full(len(rewards), HORIZON), gamma=gamma, beta=beta, **options)
-    return (result.weights * result.discounts).reshape(-1, HORIZON)
+    lengths = np.full(len(rewards), HORIZON)
+    result = step_weights(rewards.reshape(-1), lengths, gamma=gamma, beta=beta, options=WeightOptions(**options))
+    return (result.weights * result.gamma_t_factors).reshape(-1, HORIZON)
 
 
 def value_fixed_point(policy: ActorCriticPolicy, step_weights: np.ndarray) -> np.ndarray:

@@ -1,0 +1,66 @@
+"""
+What RSReinforce adds to SB3's logger: risk statistics of the returns, and, once per TensorBoard run, the "Risk"
+custom-scalars layout and the run's HParams.
+"""
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.logger import HParam, Logger, TensorBoardOutputFormat
+
+from sb3_rsreinforce.common.risk import return_statistics
+
+RISK_LAYOUT = {
+    "Risk": {
+        "Returns: mean, certainty equivalent, CVaR, min": [
+            "Multiline",
+            ["rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "rollout/ep_rew_min"],
+        ],
+        "Weights: mean, std, effective sample size": [
+            "Multiline",
+            ["train/weight_mean", "train/weight_std", "train/weight_ess"],
+        ],
+    }
+}
+"""TensorBoard custom-scalars layout written once per run (the "Risk" category)."""
+
+HPARAM_METRICS = ("rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv")
+"""Scalar tags whose last value TensorBoard's HParams tab shows per run."""
+
+
+def record_return_statistics(logger: Logger, episode_infos: Iterable[dict[str, Any]], beta: float, cvar_alpha: float) -> None:
+    """
+    Record ``rollout/ep_rew_{std,min,cvar,certainty_equiv}`` of the Monitor returns in SB3's episode-info window
+    (the window of ``rollout/ep_rew_mean``); nothing when the window is empty.
+
+    :param logger: the model's logger
+    :param episode_infos: the model's ``ep_info_buffer``
+    :param beta: risk parameter of the certainty equivalent
+    :param cvar_alpha: tail fraction of the CVaR
+    """
+    returns = np.array([info["r"] for info in episode_infos if "r" in info], dtype=np.float64)
+    if returns.size == 0:
+        return
+    stats = return_statistics(returns, beta, cvar_alpha)
+    for name in ("std", "min", "cvar", "certainty_equiv"):
+        logger.record(f"rollout/ep_rew_{name}", stats[name])
+
+
+def write_run_header(logger: Logger, hparams: dict[str, Any], written_run: str | None) -> str | None:
+    """
+    Write the "Risk" layout and the HParams to a TensorBoard run the first time it is seen.
+
+    :param logger: the model's logger, as set up by ``learn``
+    :param hparams: the run's hyperparameters (numbers, strings and bools)
+    :param written_run: the log folder of the run whose header was last written, if any
+    :return: the log folder of the run whose header is written now (``written_run`` if nothing new)
+    """
+    for output in logger.output_formats:
+        if isinstance(output, TensorBoardOutputFormat) and output.writer.log_dir != written_run:
+            written_run = output.writer.log_dir
+            output.writer.add_custom_scalars(RISK_LAYOUT)
+            # The 0.0s are SB3's required placeholders, not written as scalars.
+            metrics = dict.fromkeys(HPARAM_METRICS, 0.0)
+            logger.record("hparams", HParam(hparams, metrics), exclude=("stdout", "log", "json", "csv"))
+    return written_run
