@@ -9,6 +9,8 @@ CVaR and min of the returns in one chart; the weight diagnostics in another), HP
 
 import argparse
 
+from stable_baselines3.common.utils import safe_mean
+
 from sb3_rsreinforce import RSReinforce
 
 BETAS = (-0.1, -0.01, 0.01)
@@ -23,7 +25,9 @@ def main() -> None:
     for beta in BETAS:
         model = RSReinforce("MlpPolicy", "CartPole-v1", beta=beta, tensorboard_log=args.log_dir, seed=args.seed, device="cpu")
         model.learn(args.timesteps, tb_log_name=f"beta_{beta:+g}")
-        print(f"beta = {beta:+g}: {model.num_timesteps} steps, last mean return {model.ep_info_buffer[-1]['r']:.0f}")
+        # rollout/ep_rew_mean's last value: the mean over SB3's window of the last stats_window_size episodes
+        mean_return = safe_mean([episode["r"] for episode in model.ep_info_buffer])
+        print(f"beta = {beta:+g}: {model.num_timesteps} steps, mean return of the last 100 episodes {mean_return:.1f}")
     print(f"\ntensorboard --logdir {args.log_dir}")
     print(f"python -m sb3_rsreinforce.plot {args.log_dir} -o risk.png   # the same charts as a PNG")
 

@@ -13,6 +13,7 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` (installed as package data).
+Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
 import importlib
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from torch import nn
 
+from sb3_rsreinforce.common.extras import MissingExtraError, require_extra
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
 if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
@@ -154,6 +156,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         rest = ["--algo", ALGO, *rest]
     if command == "train" and algo in (None, ALGO) and _option_value(rest, "-conf", "--conf-file") is None:
         rest += ["--conf-file", str(config_path())]
+    try:
+        require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
+    except MissingExtraError as error:
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: {error}\n")
+        raise SystemExit(2) from None
     register()
     sys.argv = [f"rsreinforce-zoo {command}", *rest]
     try:

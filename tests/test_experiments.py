@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-import sb3_rsreinforce.experiments as experiments
+from sb3_rsreinforce.experiments import cli, paper, runner, statistics
 
 TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce"]
 
@@ -14,13 +14,14 @@ TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "-
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny")
-    experiments.main([*TINY, "--workers", "2", "--out", str(out)])
+    cli.main([*TINY, "--workers", "2", "--out", str(out)])
     return out
 
 
 def test_a_tiny_run_writes_every_output(tiny_run):
-    for name in ("results.csv", "learning_curves.png", "beta_sweep.png", "summary.json", "summary.md"):
+    for name in ("results.csv", "learning_curves.png", "summary.json", "summary.md"):
         assert (tiny_run / name).stat().st_size > 0, name
+    assert not (tiny_run / "beta_sweep.png").exists()  # no sweep ran: no empty figure
     with (tiny_run / "results.csv").open() as file:
         rows = list(csv.DictReader(file))
     assert len(rows) == 2 * 2 * 30
@@ -54,9 +55,9 @@ def test_summary_agrees_with_a_recomputation_from_results_csv(tiny_run):
 def test_episodes_to_threshold_and_smoothing_by_hand():
     returns = np.concatenate([np.full(100, 100.0), np.full(100, 300.0)])
     # The 100-episode mean first reaches 195 when 48 of its episodes pay 300: (52 * 100 + 48 * 300) / 100 = 196.
-    assert experiments.episodes_to_threshold(returns, 195.0) == 148
-    assert experiments.episodes_to_threshold(np.full(99, 500.0), 195.0) is None
-    np.testing.assert_allclose(experiments.moving_average(np.array([1.0, 2.0, 3.0, 4.0]), 2), [1.0, 1.5, 2.5, 3.5])
+    assert statistics.episodes_to_threshold(returns, 195.0) == 148
+    assert statistics.episodes_to_threshold(np.full(99, 500.0), 195.0) is None
+    np.testing.assert_allclose(statistics.moving_average(np.array([1.0, 2.0, 3.0, 4.0]), 2), [1.0, 1.5, 2.5, 3.5])
 
 
 def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
@@ -67,7 +68,7 @@ def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
 
 
 def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
-    real = experiments.train_run
+    real = runner.train_run
     calls = []
 
     def interrupted_after_one(spec):
@@ -76,18 +77,18 @@ def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monk
             raise KeyboardInterrupt
         return real(spec)
 
-    monkeypatch.setattr(experiments, "train_run", interrupted_after_one)
+    monkeypatch.setattr(runner, "train_run", interrupted_after_one)
     args = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "20", "--arms", "reinforce", "--workers", "1"]
     with pytest.raises(SystemExit) as info:
-        experiments.main([*args, "--out", str(tmp_path)])
+        cli.main([*args, "--out", str(tmp_path)])
     assert info.value.code == 130
     finished = sorted(p.name for p in (tmp_path / "runs" / "CartPole").glob("*.json"))
     assert finished == ["reinforce__beta+0__step__seed0.json"]
     assert not list((tmp_path / "runs" / "CartPole").glob(".*.tmp"))  # no half-written file left behind
 
     redone = []
-    monkeypatch.setattr(experiments, "train_run", lambda spec: redone.append(spec) or real(spec))
-    experiments.main([*args, "--out", str(tmp_path)])
+    monkeypatch.setattr(runner, "train_run", lambda spec: redone.append(spec) or real(spec))
+    cli.main([*args, "--out", str(tmp_path)])
     assert [spec.seed for spec in redone] == [1]  # only the run that had not finished
 
     # A corrupt file and a partial one are detected and redone.
@@ -96,30 +97,30 @@ def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monk
     record = json.loads(partial.read_text())
     partial.write_text(json.dumps({**record, "returns": record["returns"][:5]}))
     redone.clear()
-    experiments.main([*args, "--out", str(tmp_path)])
+    cli.main([*args, "--out", str(tmp_path)])
     assert sorted(spec.seed for spec in redone) == [0, 1]
     assert len(list(csv.DictReader((tmp_path / "results.csv").open()))) == 2 * 20
 
 
 def test_arm_configurations_come_from_the_paper_configs():
-    spec = experiments.RunSpec("Acrobot", "reinforce_const", 0.0, "step", 0, 20)
-    kwargs = experiments.arm_kwargs(spec)
+    spec = paper.RunSpec("Acrobot", "reinforce_const", 0.0, "step", 0, 20)
+    kwargs = paper.arm_kwargs(spec)
     assert kwargs["baseline"] == -100.0 and kwargs["beta"] == 0.0 and kwargs["rescale_weights"] is False
     assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
     assert kwargs["policy_kwargs"]["optimizer_kwargs"] == {"amsgrad": False}
-    rescaled = experiments.arm_kwargs(experiments.RunSpec("CartPole", "rs_rescaled", -0.01, "step", 0, 20))
+    rescaled = paper.arm_kwargs(paper.RunSpec("CartPole", "rs_rescaled", -0.01, "step", 0, 20))
     assert rescaled["rescale_weights"] is True and rescaled["beta"] == -0.01
-    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
-    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "sweep", 0.001, "step", 0, 20))["rescale_weights"] is True
-    assert experiments.arm_kwargs(experiments.RunSpec("Acrobot", "rs", 0.01, "step", 0, 20))["rescale_weights"] is False
-    args = experiments.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
-    betas = {(spec.arm, spec.beta) for spec in experiments.build_specs(args)}
+    assert paper.arm_kwargs(paper.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
+    assert paper.arm_kwargs(paper.RunSpec("Acrobot", "sweep", 0.001, "step", 0, 20))["rescale_weights"] is True
+    assert paper.arm_kwargs(paper.RunSpec("Acrobot", "rs", 0.01, "step", 0, 20))["rescale_weights"] is False
+    args = cli.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
+    betas = {(spec.arm, spec.beta) for spec in paper.build_specs(args)}
     assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10
-    args = experiments.parse_args(
+    args = cli.parse_args(
         ["reproduce", "--env", "CartPole", "--seeds", "2", "--arms", "reinforce_const", "sweep", "--betas", "1",
          "--loss-normalizations", "step", "episode"]
     )  # fmt: skip
-    runs = {(spec.arm, spec.loss_normalization, spec.seed) for spec in experiments.build_specs(args)}
+    runs = {(spec.arm, spec.loss_normalization, spec.seed) for spec in paper.build_specs(args)}
     assert runs == {("reinforce_const", norm, seed) for norm in ("step", "episode") for seed in (0, 1)} | {
         ("sweep", "step", 0),
         ("sweep", "step", 1),
@@ -138,5 +139,5 @@ def test_arm_configurations_come_from_the_paper_configs():
 )
 def test_bad_arguments_are_usage_errors(extra, message, capsys, tmp_path):
     with pytest.raises(SystemExit) as info:
-        experiments.main(["reproduce", "--out", str(tmp_path), *extra])
+        cli.main(["reproduce", "--out", str(tmp_path), *extra])
     assert info.value.code == 2 and message in capsys.readouterr().err

@@ -5,7 +5,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import Env, spaces
-from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 
 class RiskyChoiceEnv(Env[np.ndarray, np.int64]):
@@ -51,7 +51,7 @@ class RiskyChoiceEnv(Env[np.ndarray, np.int64]):
         return self.safe_reward, float(risky)
 
     @staticmethod
-    def action_probability(policy: BasePolicy, action: int) -> float:
+    def action_probability(policy: ActorCriticPolicy, action: int) -> float:
         """
         :param policy: a policy with a categorical distribution over this env's two actions (``model.policy``)
         :param action: ``SAFE`` or ``RISKY``
@@ -59,7 +59,7 @@ class RiskyChoiceEnv(Env[np.ndarray, np.int64]):
         """
         with th.no_grad():
             distribution = policy.get_distribution(th.ones((1, 1), device=policy.device))
-        return float(distribution.distribution.probs[0, action])
+        return float(distribution.distribution.probs[0, action])  # type: ignore[union-attr]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)

@@ -243,9 +243,9 @@ class RSReinforce(OnPolicyAlgorithm):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
 
-        if self.rollout_buffer_class is None:
-            self.rollout_buffer_class = EpisodeRolloutBuffer  # type: ignore[assignment]
-        self.rollout_buffer = self.rollout_buffer_class(  # type: ignore[misc, assignment]
+        buffer_class: type[EpisodeRolloutBuffer] = self.rollout_buffer_class or EpisodeRolloutBuffer  # type: ignore[assignment]
+        self.rollout_buffer_class = buffer_class  # type: ignore[assignment]
+        self.rollout_buffer = buffer_class(
             self.observation_space,
             self.action_space,
             n_envs=self.n_envs,
@@ -310,8 +310,8 @@ class RSReinforce(OnPolicyAlgorithm):
 
             # Sample a_t ~ pi(. | s_t) for every env.
             with th.inference_mode():
-                actions = sample_actions(self.policy, obs_as_tensor(self._last_obs, self.device))  # type: ignore[arg-type]
-            actions = actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+                action_tensor = sample_actions(self.policy, obs_as_tensor(self._last_obs, self.device))  # type: ignore[arg-type]
+            actions = action_tensor.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
 
             clipped_actions = actions
             if isinstance(self.action_space, spaces.Box):
@@ -338,9 +338,9 @@ class RSReinforce(OnPolicyAlgorithm):
                 recording[idx] = n_joined < self.n_episodes
                 n_joined += int(recording[idx])
             if episode_steps.max() >= self.episode_step_cap:
-                idx = int(np.argmax(episode_steps))
+                longest = int(np.argmax(episode_steps))
                 raise RuntimeError(
-                    f"An episode in env {idx} has run {self.episode_step_cap} steps without ending "
+                    f"An episode in env {longest} has run {self.episode_step_cap} steps without ending "
                     f"(episode_step_cap={self.episode_step_cap}). RSReinforce learns from complete episodes only: "
                     "wrap the environment in gymnasium.wrappers.TimeLimit, or raise episode_step_cap."
                 )

@@ -1,0 +1,3 @@
+from sb3_rsreinforce.experiments.cli import main
+
+main()

@@ -1,0 +1,145 @@
+"""Training runs: one per spec, in worker processes, each written atomically to its own file and resumed by name."""
+
+import csv
+import json
+import os
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_rsreinforce.experiments.paper import RunSpec, arm_kwargs, make_env
+
+CSV_COLUMNS = ("env", "arm", "beta", "loss_normalization", "seed", "episode", "return", "length", "timesteps")
+
+
+class EpisodeRecorder(BaseCallback):
+    """Keeps (return, length, timesteps) of every episode the Monitor reports, in order."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.episodes: list[tuple[float, int, int]] = []
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            if "episode" in info:
+                self.episodes.append((float(info["episode"]["r"]), int(info["episode"]["l"]), self.num_timesteps))
+        return True
+
+
+def train_run(spec: RunSpec) -> dict[str, Any]:
+    """Train one run and return its record (config and per-episode results)."""
+    import torch as th
+
+    from sb3_rsreinforce import RSReinforce
+    from sb3_rsreinforce.callbacks import StopAfterEpisodes
+
+    th.set_num_threads(1)
+    kwargs = arm_kwargs(spec)
+    model = RSReinforce(env=make_env(spec.env), seed=spec.seed, device="cpu", **kwargs)
+    recorder = EpisodeRecorder()
+    start = time.perf_counter()
+    model.learn(total_timesteps=10**9, callback=[recorder, StopAfterEpisodes(spec.episodes)])
+    episodes = recorder.episodes[: spec.episodes]
+    if len(episodes) != spec.episodes:
+        raise RuntimeError(f"{spec.name}: {len(episodes)} episodes recorded, {spec.episodes} expected")
+    return {
+        "spec": asdict(spec),
+        "kwargs": {key: value for key, value in kwargs.items() if key != "policy_kwargs"},
+        "updates": model._n_updates,
+        "seconds": round(time.perf_counter() - start, 2),
+        "returns": [e[0] for e in episodes],
+        "lengths": [e[1] for e in episodes],
+        "timesteps": [e[2] for e in episodes],
+    }
+
+
+def write_atomically(path: Path, record: dict[str, Any]) -> None:
+    """Write JSON to a temporary file beside ``path``, then rename: a reader never sees a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary.write_text(json.dumps(record))
+    os.replace(temporary, path)
+
+
+def read_run(spec: RunSpec, out: Path) -> dict[str, Any] | None:
+    """:return: the finished run's record, or None if it is missing, partial, corrupt or of another spec"""
+    try:
+        record = json.loads(spec.path(out).read_text())
+    except (OSError, ValueError):
+        return None
+    complete = isinstance(record, dict) and record.get("spec") == asdict(spec)
+    if not complete or not all(len(record.get(key, [])) == spec.episodes for key in ("returns", "lengths", "timesteps")):
+        return None
+    return record
+
+
+def execute(spec: RunSpec, out: str) -> RunSpec:
+    """Worker entry point: train and write one run."""
+    write_atomically(spec.path(Path(out)), train_run(spec))
+    return spec
+
+
+def run_all(specs: Sequence[RunSpec], out: Path, workers: int) -> None:
+    """Train every spec that has no finished run in ``out``, in ``workers`` processes, with a progress bar."""
+    from tqdm import tqdm
+
+    pending = [spec for spec in specs if read_run(spec, out) is None]
+    print(f"{len(specs) - len(pending)} of {len(specs)} runs already finished in {out}; {len(pending)} to go")
+    if not pending:
+        return
+    with tqdm(total=len(pending), unit="run", desc="runs") as progress:
+        if workers == 1:
+            for spec in pending:
+                execute(spec, str(out))
+                progress.update()
+            return
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(execute, spec, str(out)) for spec in pending]
+            try:
+                for future in as_completed(futures):
+                    future.result()
+                    progress.update()
+            except KeyboardInterrupt:
+                for future in futures:
+                    future.cancel()
+                raise
+
+
+def collect_rows(out: Path) -> list[dict[str, Any]]:
+    """Every finished run under ``out/runs`` as ``results.csv`` rows (partial or corrupt files are skipped)."""
+    rows = []
+    for path in sorted((out / "runs").glob("*/*.json")):
+        try:
+            record = json.loads(path.read_text())
+            spec = RunSpec(**record["spec"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if read_run(spec, out) is None:
+            continue
+        for index, (ret, length, steps) in enumerate(
+            zip(record["returns"], record["lengths"], record["timesteps"], strict=True)
+        ):
+            rows.append(
+                {
+                    "env": spec.env,
+                    "arm": spec.arm,
+                    "beta": spec.beta,
+                    "loss_normalization": spec.loss_normalization,
+                    "seed": spec.seed,
+                    "episode": index + 1,
+                    "return": ret,
+                    "length": length,
+                    "timesteps": steps,
+                }
+            )
+    return rows
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    with path.open(newline="") as file:
+        return list(csv.DictReader(file))
