@@ -1,6 +1,8 @@
 """SB3's own contract, as its tests check it for A2C and PPO: load with policy_kwargs, set_env, counting, VecNormalize."""
 
+import json
 import warnings
+import zipfile
 
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce.common.options import WeightOptions
 from tests.envs import KnownRewardEnv
 
 
@@ -101,3 +104,25 @@ def test_vecnormalize_statistics_round_trip_through_save_and_load(tmp_path):
 def test_a_gym_env_is_wrapped_as_sb3_does():
     model = RSReinforce("MlpPolicy", KnownRewardEnv(), n_episodes=1)
     assert isinstance(model.get_env(), DummyVecEnv) and model.n_envs == 1
+
+
+def test_weight_options_given_to_load_or_stored_by_version_0_1_are_kept(tmp_path):
+    model = RSReinforce("MlpPolicy", KnownRewardEnv(), estimator="episode", baseline=2.0, n_episodes=2)
+    model.save(tmp_path / "model.zip")
+    loaded = RSReinforce.load(tmp_path / "model.zip", loss_normalization="episode")  # as load(..., learning_rate=...)
+    assert (loaded.estimator, loaded.baseline, loaded.loss_normalization) == ("episode", 2.0, "episode")
+
+    # A 0.1.0 file: the options as separate JSON entries, no weight_options.
+    old = tmp_path / "old.zip"
+    with zipfile.ZipFile(tmp_path / "model.zip") as source, zipfile.ZipFile(old, "w") as target:
+        for item in source.infolist():
+            content = source.read(item)
+            if item.filename == "data":
+                data = json.loads(content)
+                del data["weight_options"]
+                data |= {"estimator": "episode", "baseline": "value", "gamma_t_weighting": True, "rescale_weights": True}
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    loaded = RSReinforce.load(old)
+    assert loaded.weight_options == WeightOptions("episode", "value", True, "step", True)
+    assert "estimator" not in loaded.__dict__

@@ -13,6 +13,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSReinforce
 from tests import tiny_mdp
+from tests.hand import reward_to_go_by_hand
 from tests.tiny_mdp import HORIZON, TinyMDPEnv
 
 GAMMA = 0.9
@@ -35,13 +36,6 @@ def exact_policy():
 def enumerated_weights(beta: float, gamma: float = GAMMA, **options) -> np.ndarray:
     """Our code's per-step weights (times gamma^t when asked) for every trajectory of the tiny MDP."""
     return tiny_mdp.estimator_weights(beta, gamma, **options)
-
-
-def hand_reward_to_go(rewards: np.ndarray, gamma: float) -> np.ndarray:
-    out = np.zeros_like(rewards)
-    for t in range(HORIZON):
-        out[:, t] = sum(gamma ** (u - t) * rewards[:, u] for u in range(t, HORIZON))
-    return out
 
 
 def test_enumeration_is_a_probability_distribution():
@@ -85,7 +79,7 @@ def test_gamma_t_option_matches_its_closed_form(beta):
     policy = exact_policy()
     table = tiny_mdp.trajectories()
     discount = GAMMA ** np.arange(HORIZON)
-    rtg = hand_reward_to_go(table.rewards, GAMMA)
+    rtg = np.array([reward_to_go_by_hand(episode, GAMMA) for episode in table.rewards])
     episode = np.repeat(rtg[:, :1], HORIZON, axis=1)
     for estimator, returns in (("reward_to_go", rtg), ("episode", episode)):
         hand = discount * (returns if beta == 0 else beta * np.exp(beta * returns))
@@ -135,6 +129,7 @@ def sampled_loss_gradients(n_batches: int, **kwargs) -> np.ndarray:
     return np.array(recorder.gradients)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "options",
     [
@@ -167,6 +162,7 @@ def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     assert np.max(np.abs(mean - other_expected / HORIZON) / standard_error) > 8
 
 
+@pytest.mark.slow
 def test_value_baseline_fits_the_exact_target_and_reduces_the_gradient_variance():
     beta = -0.5
     env = make_vec_env(TinyMDPEnv, n_envs=10, seed=1)

@@ -18,6 +18,7 @@ def tiny_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_a_tiny_run_writes_every_output(tiny_run):
     for name in ("results.csv", "learning_curves.png", "summary.json", "summary.md"):
         assert (tiny_run / name).stat().st_size > 0, name
@@ -31,6 +32,7 @@ def test_a_tiny_run_writes_every_output(tiny_run):
     assert "authors' results, beta = -0.01 | 9 | 162.0 | 195.9 | 713" in summary_md
 
 
+@pytest.mark.slow
 def test_summary_agrees_with_a_recomputation_from_results_csv(tiny_run):
     with (tiny_run / "results.csv").open() as file:
         rows = list(csv.DictReader(file))
@@ -60,6 +62,7 @@ def test_episodes_to_threshold_and_smoothing_by_hand():
     np.testing.assert_allclose(statistics.moving_average(np.array([1.0, 2.0, 3.0, 4.0]), 2), [1.0, 1.5, 2.5, 3.5])
 
 
+@pytest.mark.slow
 def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
     record = json.loads(next((tiny_run / "runs" / "CartPole").glob("rs__*seed0.json")).read_text())
     assert len(record["returns"]) == 30 and record["updates"] == 3
@@ -67,6 +70,7 @@ def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
     assert all(length <= 200 for length in record["lengths"])  # CartPole capped at 200 steps
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
     real = runner.train_run
     calls = []

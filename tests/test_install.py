@@ -69,7 +69,7 @@ def fresh_install(tmp_path_factory) -> tuple[Path, Path]:
     wheel = build(folder / "dist")
     venv = folder / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-compile"]
     subprocess.run([*pip, "torch==2.13.0"], check=True, capture_output=True)
     subprocess.run([*pip, str(wheel)], check=True, capture_output=True)
     return venv, folder / "dist"
@@ -94,11 +94,13 @@ def test_wheel_and_sdist_ship_the_yamls_and_py_typed(fresh_install):
 @pytest.mark.slow
 def test_fresh_install_imports_light_and_has_a_progress_bar(fresh_install, tmp_path):
     venv, _ = fresh_install
-    assert heavy_modules_loaded(venv / "bin" / "python") == []
-    code = "from sb3_rsreinforce import RSReinforce; RSReinforce('MlpPolicy', 'CartPole-v1', n_episodes=1)"
-    code += ".learn(64, progress_bar=True)"
+    code = f"{IMPORTED_MODULES}; from sb3_rsreinforce import RSReinforce; "  # one process: one import of torch
+    code += "RSReinforce('MlpPolicy', 'CartPole-v1', n_episodes=1).learn(64, progress_bar=True)"
     result = run_in(venv, "python", "-c", code, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
+    loaded = set(json.loads(result.stdout.splitlines()[0]))
+    assert [name for name in HEAVY if name in loaded] == []
+    assert "64/64" in result.stdout or "100%" in result.stdout  # the bar itself (rich, on stdout)
 
 
 @pytest.mark.slow
@@ -121,7 +123,7 @@ def test_fresh_install_names_the_missing_extras(fresh_install, tmp_path):
 def test_the_zoo_command_trains_from_the_installed_wheel(fresh_install, tmp_path):
     venv, dist = fresh_install
     wheel = next(dist.glob("*.whl"))
-    pip = ["python", "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
+    pip = ["python", "-m", "pip", "install", "--quiet", "--disable-pip-version-check", "--no-compile"]
     assert run_in(venv, *pip, f"{wheel}[zoo]", cwd=tmp_path).returncode == 0
     result = run_in(venv, "rsreinforce-zoo", "train", "--env", "CartPole-v1", "-n", "500", "-f", "logs", cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]

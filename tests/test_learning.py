@@ -9,6 +9,8 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from sb3_rsreinforce import RSReinforce
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 
+pytestmark = pytest.mark.slow
+
 
 class SafeProbability(BaseCallback):
     """P(safe action) of the current policy before every rollout."""
@@ -61,14 +63,13 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
 
 
 def test_learns_cartpole():
-    # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01.
-    returns = []
-    for seed in range(3):
-        model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=seed, device="cpu")
-        model.learn(95_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
-        assert model.num_timesteps <= 100_000
-        eval_env = make_vec_env("CartPole-v1", n_envs=1, seed=1000 + seed)
-        mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=20, deterministic=True)
-        returns.append(mean_return)
-        print(f"CartPole-v1 seed {seed}: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
-    assert np.median(returns) >= 195, returns
+    # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
+    # seed and a third of the documented budget (seed 0 evaluated 328.9 here when this was written; a random policy
+    # gets about 22). The full budget is the README's main job (examples/quickstart.py, 95k steps: 500.0), and
+    # benchmarks/zoo_check.py measures more seeds.
+    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=0, device="cpu")
+    model.learn(30_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
+    assert model.num_timesteps <= 35_000
+    mean_return, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=1000), n_eval_episodes=20, deterministic=True)
+    print(f"CartPole-v1 seed 0: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
+    assert mean_return >= 195

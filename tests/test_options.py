@@ -8,6 +8,7 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSReinforce
 from tests.envs import AlternatingEnv
+from tests.hand import reward_to_go_by_hand
 
 GAMMA = 0.9
 
@@ -17,7 +18,7 @@ def hand_step_terms(rewards, lengths, beta, estimator, baseline, rescale_weights
     returns, discounts, coefficients, start = [], [], [], 0
     for length in lengths:
         episode = rewards[start : start + length]
-        to_go = [sum(GAMMA ** (u - t) * episode[u] for u in range(t, length)) for t in range(length)]
+        to_go = reward_to_go_by_hand(episode, GAMMA)
         returns += to_go if estimator == "reward_to_go" else [to_go[0]] * length
         discounts += [GAMMA**t if gamma_t_weighting else 1.0 for t in range(length)]
         coefficients += [1 / sum(lengths) if loss_normalization == "step" else 1 / (len(lengths) * length)] * length

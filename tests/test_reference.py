@@ -15,6 +15,7 @@ import torch as th
 from stable_baselines3.common.utils import obs_as_tensor
 
 from sb3_rsreinforce import RSReinforce
+from tests.hand import reward_to_go_by_hand
 
 
 def reference_updates(policy, env: gym.Env, first_obs, beta: float, gamma: float, n_episodes: int, updates: int):
@@ -35,11 +36,7 @@ def reference_updates(policy, env: gym.Env, first_obs, beta: float, gamma: float
             episodes.append(rewards)
         weights = []
         for rewards in episodes:
-            to_go, running = [], 0.0
-            for reward in reversed(rewards):
-                running = reward + gamma * running
-                to_go.append(running)
-            weights += [beta * math.exp(beta * r) for r in reversed(to_go)]
+            weights += [beta * math.exp(beta * r) for r in reward_to_go_by_hand(rewards, gamma)]
         log_prob = policy.get_distribution(th.as_tensor(np.array(observations))).log_prob(th.as_tensor(actions))
         loss = -(th.as_tensor(weights, dtype=th.float32) * log_prob).mean()
         policy.optimizer.zero_grad()

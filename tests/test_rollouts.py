@@ -10,14 +10,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from sb3_rsreinforce import RSReinforce
 from tests.envs import EndlessEnv, KnownRewardEnv, RandomLengthEnv
-
-
-def hand_returns(rewards, gamma):
-    out, running = [], 0.0
-    for r in reversed(rewards):
-        running = r + gamma * running
-        out.append(running)
-    return out[::-1]
+from tests.hand import reward_to_go_by_hand
 
 
 class BatchRecorder(BaseCallback):
@@ -70,7 +63,7 @@ def test_weights_used_for_the_update_are_the_exponential_transform(beta):
     recorder = BatchRecorder(beta)
     model.learn(4 * 3 * 5, callback=recorder)
 
-    returns = hand_returns(rewards, gamma)  # [5.23, 4.7, 3.0]
+    returns = reward_to_go_by_hand(rewards, gamma)  # [5.23, 4.7, 3.0]
     assert returns == pytest.approx([5.23, 4.7, 3.0])
     expected_weights = returns if beta == 0 else [beta * np.exp(beta * r) for r in returns]
     assert len(recorder.batches) == 5
@@ -90,7 +83,7 @@ def test_time_limit_truncation_is_not_bootstrapped():
         model.policy.value_net.bias.fill_(1000.0)
     recorder = BatchRecorder(-0.1)
     model.learn(10, callback=recorder)
-    np.testing.assert_allclose(recorder.batches[0]["returns"], hand_returns([1.0] * 5, 0.9) * 2, rtol=1e-12)
+    np.testing.assert_allclose(recorder.batches[0]["returns"], reward_to_go_by_hand([1.0] * 5, 0.9) * 2, rtol=1e-12)
     np.testing.assert_allclose(recorder.batches[0]["returns"][4], 1.0)
 
 
@@ -105,7 +98,7 @@ def test_truncated_and_terminated_episodes_get_the_same_returns():
     np.testing.assert_array_equal(batches[0]["weights"], batches[1]["weights"])
 
 
-@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, SubprocVecEnv])
+@pytest.mark.parametrize("vec_env_cls", [DummyVecEnv, pytest.param(SubprocVecEnv, marks=pytest.mark.slow)])
 def test_several_envs_give_complete_batches_and_count_every_step(vec_env_cls):
     env = make_vec_env(KnownRewardEnv, n_envs=3, seed=0, vec_env_cls=vec_env_cls)
     model = RSReinforce("MlpPolicy", env, beta=-0.1, gamma=0.9, n_episodes=6, seed=0)
@@ -113,7 +106,7 @@ def test_several_envs_give_complete_batches_and_count_every_step(vec_env_cls):
     model.learn(200, callback=recorder)
     env.close()
 
-    returns = hand_returns((1.0, 2.0, 3.0), 0.9)
+    returns = reward_to_go_by_hand((1.0, 2.0, 3.0), 0.9)
     for batch in recorder.batches:
         np.testing.assert_array_equal(batch["lengths"], [3] * 6)
         np.testing.assert_allclose(batch["returns"], returns * 6, rtol=1e-12)

@@ -14,7 +14,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.custom_scalar import layout_pb2
 from tensorboard.plugins.hparams import plugin_data_pb2
 
-from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce import RSReinforce, plot
 from sb3_rsreinforce.common.risk import certainty_equivalent
 
 SB3_TAGS = {
@@ -113,6 +113,7 @@ def get_json(url: str):
         return json.loads(response.read())
 
 
+@pytest.mark.slow
 def test_a_real_tensorboard_server_serves_the_runs_tags_and_layout(log_dir):
     port = free_port()
     start = time.perf_counter()
@@ -145,6 +146,7 @@ def test_a_real_tensorboard_server_serves_the_runs_tags_and_layout(log_dir):
     print(f"tensorboard server test: {time.perf_counter() - start:.1f} s")
 
 
+@pytest.mark.slow
 def test_plot_command_writes_a_png_for_two_runs(log_dir, tmp_path):
     output = tmp_path / "risk.png"
     result = subprocess.run(
@@ -155,9 +157,8 @@ def test_plot_command_writes_a_png_for_two_runs(log_dir, tmp_path):
     assert output.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and output.stat().st_size > 20_000
 
 
-def test_plot_command_refuses_a_folder_without_event_files(tmp_path):
+def test_plot_command_refuses_a_folder_without_event_files(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_rsreinforce.plot", str(tmp_path / "empty")], capture_output=True, text=True
-    )
-    assert result.returncode == 2 and "no TensorBoard event files" in result.stderr and "Traceback" not in result.stderr
+    with pytest.raises(SystemExit) as info:
+        plot.main([str(tmp_path / "empty")])
+    assert info.value.code == 2 and "no TensorBoard event files" in capsys.readouterr().err

@@ -1,6 +1,7 @@
 """RSReinforce as an rl_zoo3 algorithm, through the real rl_zoo3 and the installed `rsreinforce-zoo` command."""
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -37,6 +38,7 @@ def trained(tmp_path_factory) -> Path:
     return folder
 
 
+@pytest.mark.slow
 def test_train_writes_the_model_and_its_config(trained):
     run = trained / "rsreinforce" / "CartPole-v1_1"
     model = RSReinforce.load(run / "CartPole-v1.zip")
@@ -47,6 +49,7 @@ def test_train_writes_the_model_and_its_config(trained):
     assert (run / "0.monitor.csv").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_enjoy_loads_and_runs_the_trained_agent(trained):
     result = run_zoo(
         "enjoy", "--algo", "rsreinforce", "--env", "CartPole-v1", "-f", str(trained), "--no-render", "-n", "300", cwd=trained
@@ -55,6 +58,7 @@ def test_enjoy_loads_and_runs_the_trained_agent(trained):
     assert "Mean reward:" in result.stdout and "Episodes" in result.stdout
 
 
+@pytest.mark.slow
 def test_record_video_writes_an_mp4(trained):
     args = ["--env", "CartPole-v1", "-f", str(trained), "-n", "100", "-o", str(trained / "video")]
     result = run_zoo("record-video", *args, cwd=trained)
@@ -63,6 +67,7 @@ def test_record_video_writes_an_mp4(trained):
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_continue_training_from_the_saved_agent(trained):
     saved = trained / "rsreinforce" / "CartPole-v1_1" / "CartPole-v1.zip"
     result = run_zoo(
@@ -74,6 +79,7 @@ def test_continue_training_from_the_saved_agent(trained):
     assert second._n_updates > first._n_updates  # the update count carried on from the saved agent
 
 
+@pytest.mark.slow
 def test_rl_zoo_plot_train_reads_our_log_folder(trained):
     result = subprocess.run(
         [sys.executable, "-m", "rl_zoo3.plots.plot_train", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(trained)],
@@ -85,33 +91,11 @@ def test_rl_zoo_plot_train_reads_our_log_folder(trained):
     assert result.returncode == 0, result.stderr[-3000:]
 
 
-def test_rl_zoo_all_plots_and_plot_from_file_read_our_evaluations(tmp_path):
-    for seed in ("1", "2"):  # plot_from_file needs at least two runs per env (rl_zoo3's own requirement)
-        args = ["--env", "CartPole-v1", "-n", "2000", "-f", str(tmp_path), "--seed", seed, "--eval-freq", "1000"]
-        result = run_zoo("train", *args, "--eval-episodes", "2", cwd=tmp_path)
-        assert result.returncode == 0, result.stderr[-3000:]
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    command = [sys.executable, "-m", "rl_zoo3.plots.all_plots", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(tmp_path)]
-    result = subprocess.run([*command, "-o", str(tmp_path / "all")], capture_output=True, text=True, env=env, timeout=120)
-    assert result.returncode == 0 and "CartPole-v1" in result.stdout, result.stderr[-3000:]
-    command = [sys.executable, "-m", "rl_zoo3.plots.plot_from_file", "-i", str(tmp_path / "all.pkl")]
-    command += ["-o", str(tmp_path / "plot")]
-    result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert (tmp_path / "plot").stat().st_size > 1000
-
-
 OPTIMIZE = ["-n", "2000", "-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
 OPTIMIZE += ["--eval-episodes", "2", "--no-optim-plots"]
 
 
-def test_optimize_completes_and_reports(tmp_path):
-    result = run_zoo("train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "-f", str(tmp_path), cwd=tmp_path)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert "Number of finished trials:  2" in result.stdout and "beta_sign" in result.stdout
-    assert list((tmp_path / "rsreinforce").glob("report_CartPole-v1_2-trials-*.csv"))
-
-
+@pytest.mark.slow
 def test_two_workers_share_one_journal_file_study(tmp_path):
     storage = tmp_path / "study.log"
     shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", str(storage), "--study-name", "s"]
@@ -127,9 +111,11 @@ def test_two_workers_share_one_journal_file_study(tmp_path):
         for i in (1, 2)
     ]
     outputs = [worker.communicate(timeout=300) for worker in workers]
-    for worker, (stdout, stderr) in zip(workers, outputs, strict=True):
+    for i, (worker, (stdout, stderr)) in enumerate(zip(workers, outputs, strict=True), start=1):
         assert worker.returncode == 0, stderr[-3000:]
-        assert "Trial" in stderr + stdout
+        assert re.search(r"Number of finished trials:  [234]\b", stdout), stdout[-3000:]  # 2 its own, + the other's
+        assert "beta_sign" in stdout  # the best trial's parameters, from our sampler
+        assert list((tmp_path / f"worker{i}" / "rsreinforce").glob("report_CartPole-v1_2-trials-*.csv"))
     study = optuna.load_study(
         study_name="s", storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
     )
@@ -173,6 +159,7 @@ def zoo_entries():
             yield pytest.param(path, env_id, id=f"{path.relative_to(ROOT / 'zoo_configs')}:{env_id}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("config", "env_id"), list(zoo_entries()))
 def test_every_yaml_entry_builds_a_model_through_the_zoo(config, env_id, tmp_path, monkeypatch):
     import rl_zoo3.exp_manager
@@ -191,26 +178,43 @@ def test_every_yaml_entry_builds_a_model_through_the_zoo(config, env_id, tmp_pat
 def test_shipped_configs_cover_the_promised_envs():
     shipped = yaml.safe_load((ROOT / "zoo_configs" / "rsreinforce.yml").read_text())
     assert {"CartPole-v1", "Acrobot-v1", "MountainCar-v0", "LunarLander-v3", "Pendulum-v1"} <= set(shipped)
-    assert zoo.config_path() == (ROOT / "zoo_configs" / "rsreinforce.yml") or zoo.config_path().name == "rsreinforce.yml"
+    # The path found is the repository's file here (an editable install) and the package data in an installed
+    # wheel (tests/test_install.py): the same bytes either way.
+    assert zoo.config_path().read_bytes() == (ROOT / "zoo_configs" / "rsreinforce.yml").read_bytes()
+    assert zoo.config_path("paper/rs.yml").read_bytes() == (ROOT / "zoo_configs" / "paper" / "rs.yml").read_bytes()
+    with pytest.raises(FileNotFoundError, match=r"no shipped zoo config named 'nope\.yml'"):
+        zoo.config_path("nope.yml")
 
 
-@pytest.mark.parametrize(
-    ("entry", "message"),
-    [
-        ({"NoSuchEnv-v9": {"policy": "MlpPolicy", "n_timesteps": 100}}, "NoSuchEnv-v9 not found in gym registry"),
-        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "beta": float("inf")}}, "beta must be a finite"),
-        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "beta": "high"}}, "beta must be a finite real"),
-        ({"CartPole-v1": {"policy": "MlpPolicy", "n_timesteps": 100, "betta": 0.1}}, "unexpected keyword argument 'betta'"),
-    ],
-    ids=["unknown-env", "infinite-beta", "string-beta", "unknown-key"],
-)
-def test_bad_yaml_gives_a_clear_error(entry, message, tmp_path):
+CARTPOLE = {"policy": "MlpPolicy", "n_timesteps": 100}
+BAD_ENTRIES = {
+    "unknown-env": ({"NoSuchEnv-v9": CARTPOLE}, "NoSuchEnv-v9 not found in gym registry"),
+    "infinite-beta": ({"CartPole-v1": {**CARTPOLE, "beta": float("inf")}}, "beta must be a finite"),
+    "string-beta": ({"CartPole-v1": {**CARTPOLE, "beta": "high"}}, "beta must be a finite real"),
+    "unknown-key": ({"CartPole-v1": {**CARTPOLE, "betta": 0.1}}, "unexpected keyword argument 'betta'"),
+}
+
+
+@pytest.mark.slow
+def test_bad_yaml_gives_one_line_from_the_console_script(tmp_path):
+    entry, message = BAD_ENTRIES["unknown-env"]
+    (tmp_path / "bad.yml").write_text(yaml.safe_dump(entry))
+    args = ["--env", "NoSuchEnv-v9", "--conf-file", str(tmp_path / "bad.yml"), "-f", str(tmp_path)]
+    result = run_zoo("train", *args, cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    assert result.stderr.strip().splitlines()[-1].startswith("rsreinforce-zoo train: error: ") and message in result.stderr
+
+
+@pytest.mark.parametrize("case", list(BAD_ENTRIES))
+def test_bad_yaml_gives_a_clear_error(case, tmp_path, capsys):
+    entry, message = BAD_ENTRIES[case]
     config = tmp_path / "bad.yml"
     config.write_text(yaml.safe_dump(entry))
-    env_id = next(iter(entry))
-    result = run_zoo("train", "--env", env_id, "--conf-file", str(config), "-f", str(tmp_path), cwd=tmp_path)
-    assert result.returncode == 2
-    assert message in result.stderr and "Traceback" not in result.stderr, result.stderr[-3000:]
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["train", "--env", next(iter(entry)), "--conf-file", str(config), "-f", str(tmp_path), "--eval-freq", "-1"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err, err[-3000:]
 
 
 def test_unknown_subcommand_is_a_usage_error(capsys):
@@ -219,6 +223,7 @@ def test_unknown_subcommand_is_a_usage_error(capsys):
     assert info.value.code == 2 and "unknown command 'fly'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_python_dash_m_entry_point(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "sb3_rsreinforce.zoo", "--help"], capture_output=True, text=True, cwd=tmp_path

@@ -1,4 +1,5 @@
 import warnings
+from dataclasses import fields, replace
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -238,6 +239,11 @@ class RSReinforce(OnPolicyAlgorithm):
             )
 
     def _setup_model(self) -> None:
+        # load() sets attributes by name: weight options given to load(...) as keyword arguments, or stored one by
+        # one by version 0.1.0, land in __dict__ (behind the read-only properties). Fold them into weight_options.
+        given = {field.name: self.__dict__.pop(field.name) for field in fields(WeightOptions) if field.name in self.__dict__}
+        if given:
+            self.weight_options = replace(self.weight_options, **given)
         if self.env is not None:  # here, not in __init__: load() sets the saved n_episodes before it calls this
             self._warn_about_env(self.env)
         self._setup_lr_schedule()
