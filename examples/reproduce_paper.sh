@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The full reproduction run behind the README's "Results" section and docs/results/ (about 3.6 hours on 2 cores).
+# The full reproduction run behind docs/guide/reproduction.md, the README's "Results" and docs/results/ (about 3.6 hours on 2 cores).
 # Rerunning the same commands resumes: finished runs are skipped.
 set -euo pipefail
 out=${1:-runs/paper}

@@ -29,7 +29,7 @@ def main() -> None:
         mean_return = safe_mean([episode["r"] for episode in model.ep_info_buffer])
         print(f"beta = {beta:+g}: {model.num_timesteps} steps, mean return of the last 100 episodes {mean_return:.1f}")
     print(f"\ntensorboard --logdir {args.log_dir}")
-    print(f"python -m sb3_rsreinforce.plot {args.log_dir} -o risk.png   # the same charts as a PNG")
+    print(f"python -m sb3_rsreinforce.plot {args.log_dir} -o risk.png --share-y   # the same charts as a PNG")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,6 @@
 
 from sb3_rsreinforce.rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["CnnPolicy", "MlpPolicy", "MultiInputPolicy", "RSReinforce", "__version__"]

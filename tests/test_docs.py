@@ -1,15 +1,45 @@
-"""The README's numbers come from the commands it names."""
+"""The docs' numbers come from the commands they name, and their links lead somewhere."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").rglob("*.md"))]
+LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
-def test_readme_estimator_tables_are_what_the_benchmark_prints():
+def heading_anchors(page: Path) -> set[str]:
+    """GitHub's and MyST's slugs of a page's headings: lower case, punctuation dropped, spaces to hyphens."""
+    headings = re.findall(r"^#{1,6} (.+)$", page.read_text(), flags=re.M)
+    return {re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-") for heading in headings}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[str(page.relative_to(ROOT)) for page in PAGES])
+def test_relative_links_lead_to_files_and_headings_that_exist(page):
+    for target in LINK.findall(page.read_text()):
+        if re.match(r"[a-z]+:", target):  # http(s), mailto: not checked offline
+            continue
+        path, _, anchor = target.partition("#")
+        linked = (page.parent / path).resolve() if path else page
+        assert linked.exists(), f"{page.relative_to(ROOT)} links to {target}, which does not exist"
+        if anchor and linked.suffix == ".md":
+            assert anchor in heading_anchors(linked), f"{page.relative_to(ROOT)}: no heading #{anchor} in {path}"
+
+
+def test_readme_stays_short_and_keeps_its_setup_block():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 160
+    assert "<!-- setup:begin -->" in readme and "<!-- setup:end -->" in readme
+
+
+@pytest.mark.slow
+def test_estimator_tables_are_what_the_benchmark_prints():
     output = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "estimators.py")], capture_output=True, text=True, check=True
     ).stdout.strip()
     assert sum(line.startswith("| --- |") for line in output.splitlines()) == 3
-    assert output in (ROOT / "README.md").read_text()
+    assert output in (ROOT / "docs" / "guide" / "estimators.md").read_text()

@@ -56,7 +56,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | None:
     """
     Mean return per episode (smoothed over 20 episodes) with a 95% bootstrap band over seeds, per group; a panel
-    per env, on one shared y-scale, the legend below the panels (never over the curves).
+    per env (each on its own y-scale: the envs' returns do not compare), the legend below the panels (never over the
+    curves).
 
     :param rows: ``results.csv`` rows
     :param out: the output folder
@@ -75,7 +76,7 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
         return None
     envs = sorted(curves)
     figure = Figure(figsize=(6.5 * len(envs), 5.5), layout="constrained")
-    axes = figure.subplots(1, len(envs), squeeze=False, sharey=True)[0]
+    axes = figure.subplots(1, len(envs), squeeze=False)[0]
     for axis, env in zip(axes, envs, strict=True):
         for (arm, beta, normalization), seeds in sorted(curves[env].items()):
             length = min(len(v) for v in seeds.values())
@@ -88,9 +89,8 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
             axis.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
         axis.set_title(f"{env}: {'risk-sensitive REINFORCE by beta' if sweep else 'arms'}")
         axis.set_xlabel("episode")
+        axis.set_ylabel(f"return ({SMOOTHING}-episode mean, 95% bootstrap band over seeds)")
         axis.grid(alpha=0.3)
-        axis.yaxis.set_tick_params(labelleft=True)
-    axes[0].set_ylabel(f"return ({SMOOTHING}-episode mean, 95% bootstrap band over seeds)")
     handles = [handle for axis in axes for handle in axis.get_legend_handles_labels()[0]]
     figure.legend(handles=handles, loc="outside lower center", ncols=min(3, len(handles)), fontsize="small")
     path = out / ("beta_sweep.png" if sweep else "learning_curves.png")

@@ -1,0 +1,28 @@
+"""Sphinx configuration: MyST Markdown pages, the API from the docstrings (autodoc), as in SB3's own docs."""
+
+import sb3_rsreinforce
+
+project = "sb3-rsreinforce"
+author = "sb3-rsreinforce contributors"
+copyright = "2026, sb3-rsreinforce contributors"
+version = release = sb3_rsreinforce.__version__
+
+extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode", "sphinx.ext.mathjax"]
+source_suffix = {".md": "markdown"}
+root_doc = "index"
+# results/ holds the reproduction's own outputs (summary.md is a generated table, linked from the guide).
+exclude_patterns = ["_build", "results/*.md"]
+
+myst_enable_extensions = ["colon_fence", "dollarmath"]
+myst_heading_anchors = 3  # "[text](page.md#a-heading)" links, checked by the build
+
+autodoc_member_order = "bysource"
+autodoc_typehints = "description"
+autodoc_default_options = {"show-inheritance": True}
+# The types of the libraries we build on (SB3, torch, numpy) are not resolved offline (no intersphinx): links between
+# our own pages and headings are, and a broken one is a warning, an error under -W.
+nitpicky = False
+
+html_theme = "alabaster"
+html_static_path = ["_static"]
+html_theme_options = {"description": "Risk-sensitive REINFORCE for Stable-Baselines3", "fixed_sidebar": True}
