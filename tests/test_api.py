@@ -139,9 +139,7 @@ def test_learning_rate_schedule_never_turns_negative_when_episodes_overshoot():
     assert recorder.rates[0] == pytest.approx(0.01 * (1 - 14 / 100))
 
 
-def test_progress_bar(capsys):
-    pytest.importorskip("tqdm")
-    pytest.importorskip("rich")
+def test_progress_bar(capsys):  # tqdm and rich are core dependencies: this must not be skipped
     RSReinforce("MlpPolicy", KnownRewardEnv(), n_episodes=2).learn(60, progress_bar=True)
     out = capsys.readouterr().out
     assert "60/60" in out or "100%" in out

@@ -9,13 +9,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sb3_rsreinforce.common.extras import MissingExtraError, require_extra
+from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS
 from sb3_rsreinforce.experiments import __doc__ as DESCRIPTION
 from sb3_rsreinforce.experiments.paper import (
     ARMS,
     DEFAULT_BETAS,
     ENVS,
     EPISODES_PER_UPDATE,
-    LOSS_NORMALIZATIONS,
     build_specs,
 )
 from sb3_rsreinforce.experiments.runner import run_all

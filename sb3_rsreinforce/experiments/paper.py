@@ -17,7 +17,6 @@ ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const", "rs_rescaled", 
 RS_ARMS = ("rs", "rs_rescaled", "sweep")  # run zoo_configs/paper/rs.yml
 RESCALED_ARMS = ("rs_rescaled", "sweep")  # with rescale_weights=True
 DEFAULT_BETAS = (-1.0, -0.1, -0.01, -0.001, 0.001, 0.01, 0.1, 1.0)
-LOSS_NORMALIZATIONS = ("step", "episode")
 EPISODES_PER_UPDATE = 10
 
 
@@ -81,13 +80,13 @@ def build_specs(args: Any) -> list[RunSpec]:
     return specs
 
 
-def group_label(env: str, arm: str, beta: float, normalization: str) -> str:
+def group_label(env: str, arm: str, beta: float, loss_normalization: str) -> str:
     """The summary's name of a group of runs, e.g. ``CartPole: rs (beta = -0.01, per-episode loss)``."""
     details = [f"beta = {beta:g}"]
     if arm == "reinforce_const":
         details.append(f"baseline {-1 / PAPER_BETA[env]:g}")
     if arm == "rs_rescaled":
         details.append("rescaled weights")
-    if normalization != "step":
+    if loss_normalization != "step":
         details.append("per-episode loss")
     return f"{env}: {arm} ({', '.join(details)})"

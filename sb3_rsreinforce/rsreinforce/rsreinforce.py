@@ -162,6 +162,11 @@ class RSReinforce(OnPolicyAlgorithm):
         if not 0 < cvar_alpha <= 1:
             raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
         learning_rate = check_learning_rate(learning_rate)
+        gamma = check_real("gamma", gamma, 0.0, 1.0)
+        ent_coef = check_real("ent_coef", ent_coef)
+        vf_coef = check_real("vf_coef", vf_coef, 0.0)
+        use_sde = check_bool("use_sde", use_sde)
+        stats_window_size = check_positive_int("stats_window_size", stats_window_size)
         if max_grad_norm is not None:
             max_grad_norm = check_positive_real("max_grad_norm", max_grad_norm)
         if rollout_buffer_class is not None and not (
@@ -173,16 +178,16 @@ class RSReinforce(OnPolicyAlgorithm):
             env,
             learning_rate=learning_rate,
             n_steps=1,  # unused: a rollout is n_episodes complete episodes, however many steps they take
-            gamma=check_real("gamma", gamma, 0.0, 1.0),
+            gamma=gamma,
             gae_lambda=1.0,  # unused: Monte Carlo returns
-            ent_coef=check_real("ent_coef", ent_coef),
-            vf_coef=check_real("vf_coef", vf_coef, 0.0),
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,  # type: ignore[arg-type]
-            use_sde=check_bool("use_sde", use_sde),
+            use_sde=use_sde,
             sde_sample_freq=sde_sample_freq,
             rollout_buffer_class=rollout_buffer_class,  # type: ignore[arg-type]
             rollout_buffer_kwargs=rollout_buffer_kwargs,
-            stats_window_size=check_positive_int("stats_window_size", stats_window_size),
+            stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
             verbose=verbose,
