@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -65,18 +64,13 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
 
 def test_learns_cartpole():
     # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
-    # seed and a third of the documented budget. One torch thread, whatever ran before in this process: the thread
-    # count changes float rounding, and a learning run amplifies it (seed 2 evaluated 500.0 with one thread and
-    # 488.8 with two when this was written; seed 0, 163.0 and 328.9). A random policy gets about 22. The full
-    # budget is the README's main job (examples/quickstart.py, 95k steps: 500.0); benchmarks/zoo_check.py measures
-    # more seeds.
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    try:
-        model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")
-        model.learn(30_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
-    finally:
-        th.set_num_threads(threads)
+    # seed and a third of the documented budget, on the session's one torch thread (tests/conftest.py: the thread
+    # count changes float rounding, and a learning run amplifies it; seed 2 evaluated 500.0 with one thread and
+    # 488.8 with two when this was written, seed 0 163.0 and 328.9). A random policy gets about 22. The full budget
+    # is the README's main job (examples/quickstart.py, 95k steps: 500.0); benchmarks/zoo_check.py measures more
+    # seeds.
+    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")
+    model.learn(30_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
     assert model.num_timesteps <= 35_000
     mean_return, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=1000), n_eval_episodes=20, deterministic=True)
     print(f"CartPole-v1 seed 2: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
