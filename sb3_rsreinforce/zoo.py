@@ -10,6 +10,7 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -optimize --n-trials 20 --storage study.log
     rsreinforce-zoo enjoy --algo rsreinforce --env CartPole-v1 -f logs
     rsreinforce-zoo record-video --algo rsreinforce --env CartPole-v1 -f logs -n 1000
+    rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` (installed as package data).
@@ -140,17 +141,39 @@ def _option_value(args: Sequence[str], *names: str) -> str | None:
     return None
 
 
+def _risk_eval(args: list[str]) -> None:
+    """``rsreinforce-zoo risk-eval``: see :mod:`sb3_rsreinforce.risk_eval`; bad input is one line, exit code 2."""
+    try:
+        require_extra("zoo", "rl_zoo3", "optuna", "matplotlib", feature="rsreinforce-zoo")
+    except MissingExtraError as error:
+        sys.stderr.write(f"rsreinforce-zoo risk-eval: error: {error}\n")
+        raise SystemExit(2) from None
+    from sb3_rsreinforce import risk_eval
+
+    register()
+    try:
+        risk_eval.main(args)
+    except (ValueError, TypeError, FileNotFoundError, AssertionError, KeyError) as error:
+        if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
+            raise
+        sys.stderr.write(f"rsreinforce-zoo risk-eval: error: {type(error).__name__}: {error}\n")
+        raise SystemExit(2) from None
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]``"""
     args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] in ("-h", "--help") or args[0] not in SCRIPTS:
-        usage = f"usage: rsreinforce-zoo {{{','.join(SCRIPTS)}}} [rl_zoo3 options]\n"
+    if not args or args[0] in ("-h", "--help") or args[0] not in (*SCRIPTS, "risk-eval"):
+        usage = f"usage: rsreinforce-zoo {{{','.join(SCRIPTS)},risk-eval}} [options]\n"
         if args and args[0] not in ("-h", "--help"):
             sys.stderr.write(usage + f"rsreinforce-zoo: error: unknown command {args[0]!r}\n")
             raise SystemExit(2)
         sys.stdout.write(usage + __doc__)
         return
     command, rest = args[0], args[1:]
+    if command == "risk-eval":
+        _risk_eval(rest)
+        return
     algo = _option_value(rest, "--algo")
     if algo is None:
         rest = ["--algo", ALGO, *rest]

@@ -20,7 +20,7 @@ from sb3_rsreinforce.common import extras
 ROOT = Path(__file__).resolve().parent.parent
 # Never imported by `import sb3_rsreinforce`: plotting, statistics, the zoo and the research side.
 HEAVY = ("matplotlib", "scipy", "pandas", "yaml", "optuna", "rl_zoo3", "sb3_rsreinforce.experiments")
-HEAVY += ("sb3_rsreinforce.plot", "sb3_rsreinforce.zoo")
+HEAVY += ("sb3_rsreinforce.plot", "sb3_rsreinforce.zoo", "sb3_rsreinforce.risk_eval")
 SHIPPED = {"sb3_rsreinforce/py.typed", "sb3_rsreinforce/zoo_configs/rsreinforce.yml"}
 ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const")
 SHIPPED |= {f"sb3_rsreinforce/zoo_configs/paper/{arm}.yml" for arm in ARMS}

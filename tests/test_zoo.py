@@ -1,5 +1,6 @@
 """RSReinforce as an rl_zoo3 algorithm, through the real rl_zoo3 and the installed `rsreinforce-zoo` command."""
 
+import json
 import os
 import re
 import shutil
@@ -7,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 import yaml
@@ -229,3 +231,54 @@ def test_python_dash_m_entry_point(tmp_path):
         [sys.executable, "-m", "sb3_rsreinforce.zoo", "--help"], capture_output=True, text=True, cwd=tmp_path
     )
     assert result.returncode == 0 and "train" in result.stdout and "record-video" in result.stdout
+
+
+@pytest.fixture(scope="module")
+def ppo_by_rl_zoo3(tmp_path_factory) -> Path:
+    """A PPO model trained by plain rl_zoo3 (not our command), with VecNormalize statistics."""
+    folder = tmp_path_factory.mktemp("ppo")
+    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "1000", "-f", str(folder)]
+    command += ["--seed", "0", "--eval-freq", "-1", "-params", "normalize:True", "n_envs:2"]
+    result = subprocess.run(command, capture_output=True, text=True, cwd=folder, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return folder
+
+
+@pytest.mark.slow
+def test_risk_eval_loads_rl_zoo3_models_with_their_vecnormalize_statistics(ppo_by_rl_zoo3):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_rsreinforce import risk_eval
+
+    zoo.register()
+    model, env = risk_eval.load("ppo", "CartPole-v1", str(ppo_by_rl_zoo3), 0, {"length": 2.0}, seed=0)
+    saved = VecNormalize.load(str(ppo_by_rl_zoo3 / "ppo" / "CartPole-v1_1" / "CartPole-v1" / "vecnormalize.pkl"), env)
+    assert isinstance(model, PPO) and isinstance(env, VecNormalize) and not env.training and not env.norm_reward
+    np.testing.assert_array_equal(env.obs_rms.mean, saved.obs_rms.mean)
+    assert env.get_attr("length") == [2.0] and env.get_attr("polemass_length") == [pytest.approx(0.2)]
+
+
+@pytest.mark.slow
+def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, tmp_path):
+    args = ["--algo", "rsreinforce", "ppo", "-f", str(trained), str(ppo_by_rl_zoo3), "--env", "CartPole-v1", "-n", "5"]
+    args += ["--perturb", "length=0.25,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
+    result = run_zoo("risk-eval", *args, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((tmp_path / "out" / "risk_eval.json").read_text())
+    rows = {(row["model"].split(" ")[0], row["setting"]): row for row in report["results"]}
+    assert set(rows) == {(algo, s) for algo in ("rsreinforce", "ppo") for s in ("nominal", "length=0.25", "length=2")}
+    assert all(row["report"]["n_episodes"] == 5 for row in rows.values())
+    assert set(rows["rsreinforce", "nominal"]["report"]["certainty_equivalent"]) == {"-0.01"}  # the model's own beta
+    assert rows["ppo", "length=2"]["perturbation"] == {"length": 2.0}
+    nominal = rows["rsreinforce", "nominal"]["report"]
+    assert f"| {nominal['mean']:.1f} |" in result.stdout  # the printed table holds the JSON's numbers
+    assert (tmp_path / "out" / "risk_eval.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path):
+    result = run_zoo("risk-eval", "--env", "CartPole-v1", "-f", str(trained), "-n", "2", "--perturb", "pole=2", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith("rsreinforce-zoo risk-eval: error: ValueError: CartPoleEnv")
+    assert "valid: length, masspole" in result.stderr

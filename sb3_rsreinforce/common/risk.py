@@ -9,6 +9,27 @@ import math
 import numpy as np
 
 
+def _tail_size(n: int, alpha: float) -> int:
+    """``k = max(1, ceil(alpha * n))``: how many of ``n`` sorted returns make the worst ``alpha``-fraction."""
+    if not 0 < alpha <= 1:
+        raise ValueError(f"alpha must be in (0, 1], got {alpha}")
+    return max(1, math.ceil(alpha * n - 1e-9))
+
+
+def value_at_risk(returns: np.ndarray, alpha: float = 0.1) -> float:
+    """
+    Value at risk: the ``alpha``-quantile of the returns from below, by the same small-sample rule as :func:`cvar`:
+    the largest of the ``k = max(1, ceil(alpha * n))`` lowest returns (so CVaR <= VaR, and CVaR is their mean).
+
+    :param returns: episode returns, non-empty
+    :param alpha: tail fraction in (0, 1]
+    """
+    returns = np.sort(np.asarray(returns, dtype=np.float64).reshape(-1))
+    if returns.size == 0:
+        raise ValueError("value_at_risk needs at least one return")
+    return float(returns[_tail_size(returns.size, alpha) - 1])
+
+
 def cvar(returns: np.ndarray, alpha: float = 0.1) -> float:
     """
     Conditional value at risk: the mean of the worst ``alpha``-fraction of the returns.
@@ -22,10 +43,7 @@ def cvar(returns: np.ndarray, alpha: float = 0.1) -> float:
     returns = np.sort(np.asarray(returns, dtype=np.float64).reshape(-1))
     if returns.size == 0:
         raise ValueError("cvar needs at least one return")
-    if not 0 < alpha <= 1:
-        raise ValueError(f"alpha must be in (0, 1], got {alpha}")
-    k = max(1, math.ceil(alpha * returns.size - 1e-9))
-    return float(np.mean(returns[:k]))
+    return float(np.mean(returns[: _tail_size(returns.size, alpha)]))
 
 
 def logsumexp(values: np.ndarray) -> float:

@@ -1,0 +1,164 @@
+"""
+``rsreinforce-zoo risk-eval``: the risk of models trained with the RL Zoo (by ``rsreinforce-zoo`` or plain rl_zoo3).
+
+    rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs [--exp-id 0] -n 100 \\
+        [--perturb length=0.5,1.0,2.0] [--deterministic] [-o risk_eval]
+
+Each model is loaded the way rl_zoo3's ``enjoy`` loads it (its saved hyperparameters, env kwargs and VecNormalize
+statistics), evaluated with :func:`sb3_rsreinforce.common.evaluation.evaluate_risk` on the nominal env and on every
+value of every ``--perturb NAME=V1,V2,...`` (one parameter at a time, :mod:`sb3_rsreinforce.envs.perturbation`),
+and reported as a table, ``OUT/risk_eval.json`` and ``OUT/risk_eval.png`` (the empirical CDF of the returns of
+every model, one panel per env setting). ``--algo``, ``--exp-id`` and ``-f`` take one value or one per model.
+"""
+
+import argparse
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rsreinforce.common.evaluation import RiskReport, evaluate_risk
+
+PERTURBATION_WRAPPER = "sb3_rsreinforce.envs.perturbation.PhysicsPerturbation"
+
+
+def parse_perturbation(text: str) -> tuple[str, list[Any]]:
+    """``"length=0.5,1,2"`` -> ``("length", [0.5, 1.0, 2.0])``; ``true``/``false`` are bools."""
+    name, sep, values = text.partition("=")
+    if not sep or not name or not values:
+        raise argparse.ArgumentTypeError(f"--perturb takes NAME=V1,V2,... got {text!r}")
+    parsed: list[Any] = []
+    for value in values.split(","):
+        if value.lower() in ("true", "false"):
+            parsed.append(value.lower() == "true")
+            continue
+        try:
+            parsed.append(float(value))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--perturb {name}: {value!r} is not a number (nor true/false)") from None
+    return name, parsed
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="rsreinforce-zoo risk-eval", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algo", nargs="+", default=["rsreinforce"], help="one per model, or one for all")
+    parser.add_argument("--env", required=True, help="the env id the models were trained on")
+    parser.add_argument("-f", "--folder", nargs="+", default=["logs"], help="rl_zoo3 log folder(s)")
+    parser.add_argument("--exp-id", nargs="+", type=int, default=[0], help="experiment id(s); 0: the latest")
+    parser.add_argument("-n", "--n-episodes", type=int, default=100, help="evaluation episodes per model and setting")
+    parser.add_argument("--perturb", action="append", type=parse_perturbation, default=[], help="NAME=V1,V2,...")
+    parser.add_argument("--deterministic", action="store_true", help="deterministic actions (default: sampled)")
+    parser.add_argument("--betas", nargs="*", type=float, default=None, help="certainty-equivalent betas")
+    parser.add_argument("--alphas", nargs="+", type=float, default=[0.05, 0.1, 0.25], help="VaR/CVaR tail fractions")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("-o", "--output", type=Path, default=Path("risk_eval"), help="folder for the JSON and PNG")
+    args = parser.parse_args(argv)
+    n_models = max(len(args.algo), len(args.folder), len(args.exp_id))
+    for name in ("algo", "folder", "exp_id"):
+        values = getattr(args, name)
+        if len(values) not in (1, n_models):
+            parser.error(f"--{name.replace('_', '-')} takes one value or one per model ({n_models}), got {len(values)}")
+        setattr(args, name, values * n_models if len(values) == 1 else values)
+    if args.n_episodes < 1:
+        parser.error(f"-n must be >= 1, got {args.n_episodes}")
+    return args
+
+
+def load(algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[str, Any], seed: int) -> tuple[Any, Any]:
+    """The model and its test env, as rl_zoo3's ``enjoy`` builds them (with the perturbation as an env wrapper)."""
+    import yaml
+    from rl_zoo3 import ALGOS, create_test_env, get_saved_hyperparams
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import EnvironmentName, get_model_path
+
+    env_name = EnvironmentName(env_id)
+    _, model_path, log_path = get_model_path(exp_id, folder, algo, env_name)
+    hyperparams, stats_path = get_saved_hyperparams(os.path.join(log_path, env_name), norm_reward=False, test_mode=True)
+    env_kwargs = hyperparams.pop("env_kwargs", None) or {}
+    args_path = Path(log_path) / env_name / "args.yml"
+    if args_path.is_file():
+        saved = yaml.load(args_path.read_text(), Loader=yaml.UnsafeLoader)  # rl_zoo3's own file
+        env_kwargs = saved.get("env_kwargs") or env_kwargs
+    if perturbation:
+        wrappers = hyperparams.get("env_wrapper") or []
+        wrappers = wrappers if isinstance(wrappers, list) else [wrappers]
+        hyperparams["env_wrapper"] = [*wrappers, {PERTURBATION_WRAPPER: perturbation}]
+    env = create_test_env(
+        env_name.gym_id,
+        n_envs=1,
+        stats_path=stats_path,
+        seed=seed,
+        log_dir=None,
+        should_render=False,
+        hyperparams=hyperparams,
+        env_kwargs=env_kwargs,
+        vec_env_cls=ExperimentManager.default_vec_env_cls,
+    )
+    custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    model = ALGOS[algo].load(model_path, device="cpu", custom_objects=custom_objects)
+    return model, env
+
+
+def settings(perturbations: list[tuple[str, list[Any]]]) -> list[dict[str, Any]]:
+    """The nominal env, then one setting per value of each perturbed parameter."""
+    return [{}] + [{name: value} for name, values in perturbations for value in values]
+
+
+def setting_label(setting: dict[str, Any]) -> str:
+    return "nominal" if not setting else ", ".join(f"{name}={value:g}" for name, value in setting.items())
+
+
+def plot_ecdfs(results: list[dict[str, Any]], output: Path) -> None:
+    """One panel per env setting, the empirical CDF of each model's returns in it, on one shared x-scale."""
+    from matplotlib.figure import Figure
+
+    labels = list(dict.fromkeys(row["setting"] for row in results))
+    figure = Figure(figsize=(5.0 * min(len(labels), 3), 3.8 * -(-len(labels) // 3) + 0.6), layout="constrained")
+    axes = list(figure.subplots(-(-len(labels) // 3), min(len(labels), 3), squeeze=False, sharex=True, sharey=True).flat)
+    for axis, label in zip(axes, labels, strict=False):
+        for row in results:
+            if row["setting"] == label:
+                returns = np.sort(row["report"]["returns"])
+                axis.step(returns, np.arange(1, len(returns) + 1) / len(returns), where="post", label=row["model"])
+        axis.set_title(label)
+        axis.set_xlabel("episode return")
+        axis.set_ylabel("fraction of episodes with return <= x")
+        axis.grid(alpha=0.3)
+    for axis in axes[len(labels) :]:
+        axis.set_visible(False)  # the unused panels of the last row
+    handles, names = figure.axes[0].get_legend_handles_labels()
+    figure.legend(handles, names, loc="outside lower center", ncols=min(4, len(names)), fontsize="small")
+    figure.savefig(output, dpi=110)
+
+
+def main(argv: Sequence[str]) -> None:
+    """Evaluate every model in every setting; print the table, write the JSON and the PNG."""
+    args = parse_args(argv)
+    results: list[dict[str, Any]] = []
+    for algo, folder, exp_id in zip(args.algo, args.folder, args.exp_id, strict=True):
+        for setting in settings(args.perturb):
+            model, env = load(algo, args.env, folder, exp_id, setting, args.seed)
+            report: RiskReport = evaluate_risk(
+                model, env, args.n_episodes, args.deterministic, args.betas, args.alphas, seed=args.seed
+            )
+            env.close()
+            name = f"{algo} ({Path(folder).name}, exp {exp_id})" if len(set(args.folder)) > 1 else f"{algo} (exp {exp_id})"
+            results.append(
+                {"model": name, "setting": setting_label(setting), "perturbation": setting, "report": report.to_dict()}
+            )
+    alpha = min(args.alphas)
+    print(f"| model | setting | episodes | mean | std | min | VaR {alpha:g} | CVaR {alpha:g} |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for row in results:
+        r = row["report"]
+        print(
+            f"| {row['model']} | {row['setting']} | {r['n_episodes']} | {r['mean']:.1f} | {r['std']:.1f} | {r['min']:.1f} "
+            f"| {r['var'][f'{alpha:g}']:.1f} | {r['cvar'][f'{alpha:g}']:.1f} |"
+        )
+    args.output.mkdir(parents=True, exist_ok=True)
+    (args.output / "risk_eval.json").write_text(json.dumps({"env": args.env, "results": results}, indent=2))
+    plot_ecdfs(results, args.output / "risk_eval.png")
+    print(f"wrote {args.output / 'risk_eval.json'} and {args.output / 'risk_eval.png'}")

@@ -1,0 +1,119 @@
+"""Risk evaluation of any SB3 model, and physical perturbations of the env: numbers by hand, values read back."""
+
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce.common.evaluation import RiskReport, evaluate_risk
+from sb3_rsreinforce.common.risk import value_at_risk
+from sb3_rsreinforce.envs import PhysicsPerturbation, RiskyChoiceEnv, set_physics
+
+RETURNS = [float(r) for r in range(1, 11)]  # 1, 2, ..., 10
+
+
+def test_value_at_risk_by_hand():
+    assert value_at_risk(RETURNS, 0.1) == 1.0  # k = 1: the lowest
+    assert value_at_risk(RETURNS, 0.25) == 3.0  # k = ceil(2.5) = 3: the third lowest
+    assert value_at_risk([5.0], 0.05) == 5.0
+    with pytest.raises(ValueError, match=r"alpha must be in \(0, 1\]"):
+        value_at_risk(RETURNS, 0.0)
+
+
+def test_report_of_fixed_returns_by_hand():
+    report = RiskReport.from_returns(RETURNS[::-1], [3] * 10, betas=(-1.0, 0.0), alphas=(0.1, 0.25))
+    assert (report.mean, report.min, report.max, report.n_episodes) == (5.5, 1.0, 10.0, 10)
+    assert report.std == pytest.approx(math.sqrt(8.25))  # population std of 1..10
+    assert report.quantiles[0.5] == 5.5 and report.quantiles[0.25] == pytest.approx(3.25)  # linear interpolation
+    assert report.var == {0.1: 1.0, 0.25: 3.0} and report.cvar == {0.1: 1.0, 0.25: 2.0}
+    by_hand = -math.log(sum(math.exp(-r) for r in RETURNS) / 10)
+    assert report.certainty_equivalent[-1.0] == pytest.approx(by_hand) and report.certainty_equivalent[0.0] == 5.5
+    assert report.returns == tuple(RETURNS[::-1]) and report.lengths == (3,) * 10  # raw, in episode order
+    as_json = json.loads(json.dumps(report.to_dict()))
+    assert as_json["cvar"] == {"0.1": 1.0, "0.25": 2.0} and as_json["certainty_equivalent"]["-1"] == pytest.approx(by_hand)
+    with pytest.raises(AttributeError):
+        report.mean = 0.0  # frozen
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda env: RSReinforce("MlpPolicy", env, beta=-0.5, seed=0),
+        lambda env: PPO("MlpPolicy", env, n_steps=64, seed=0),
+        lambda env: A2C("MlpPolicy", env, seed=0),
+        lambda env: DQN("MlpPolicy", env, buffer_size=100, learning_starts=0, seed=0),
+    ],
+    ids=["RSReinforce", "PPO", "A2C", "DQN"],
+)
+def test_any_sb3_model_gets_the_means_of_evaluate_policy(make):
+    model = make(make_vec_env("CartPole-v1", seed=0))
+    report = evaluate_risk(model, make_vec_env("CartPole-v1"), n_eval_episodes=5, deterministic=True, seed=7)
+    mean, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=7), n_eval_episodes=5, deterministic=True)
+    assert report.n_episodes == 5 and report.mean == pytest.approx(mean)
+    assert report.deterministic is True and sum(report.lengths) == pytest.approx(sum(report.returns))  # +1 per step
+    # The model's own beta by default, where it has one.
+    assert set(report.certainty_equivalent) == ({-0.5} if isinstance(model, RSReinforce) else set())
+
+
+def test_sampled_evaluation_of_a_gym_env_and_explicit_betas():
+    model = RSReinforce("MlpPolicy", RiskyChoiceEnv(), seed=0)
+    report = evaluate_risk(model, RiskyChoiceEnv(), n_eval_episodes=40, betas=(-1.0, 0.5), seed=1)
+    assert set(report.returns) <= {0.0, 1.0, float(np.float32(2.4))} and report.lengths == (1,) * 40  # float32 rewards
+    assert set(report.certainty_equivalent) == {-1.0, 0.5}
+    assert report.certainty_equivalent[-1.0] <= report.mean <= report.certainty_equivalent[0.5]  # Jensen
+    with pytest.raises(ValueError, match="n_eval_episodes must be a positive integer"):
+        evaluate_risk(model, RiskyChoiceEnv(), n_eval_episodes=0)
+    with pytest.raises(ValueError, match="alphas"):
+        evaluate_risk(model, RiskyChoiceEnv(), alphas=(0.0,))
+
+
+def test_cartpole_perturbation_reaches_the_env_and_keeps_derived_parameters_consistent():
+    env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5, masspole=0.2, force_mag=5.0)
+    physics = env.unwrapped
+    assert (physics.length, physics.masspole, physics.force_mag) == (1.5, 0.2, 5.0)
+    assert physics.polemass_length == pytest.approx(0.3) and physics.total_mass == pytest.approx(1.2)
+    assert env.parameters == {"length": 1.5, "masspole": 0.2, "force_mag": 5.0}
+    # ...and the dynamics change: the same state and action lead elsewhere.
+    nominal = gym.make("CartPole-v1")
+    nominal.reset(seed=3)
+    env.reset(seed=3)
+    assert not np.allclose(nominal.step(1)[0], env.step(1)[0])
+
+
+def test_acrobot_and_lunar_lander_parameters():
+    acrobot = gym.make("Acrobot-v1")
+    assert set_physics(acrobot, LINK_MASS_1=2.0, LINK_LENGTH_2=0.5) == {"LINK_MASS_1": 2.0, "LINK_LENGTH_2": 0.5}
+    assert gym.make("Acrobot-v1").unwrapped.LINK_MASS_1 == 1.0  # the class default is untouched
+    lander = PhysicsPerturbation(gym.make("LunarLander-v3"), enable_wind=True, wind_power=10.0)
+    assert lander.unwrapped.enable_wind is True and lander.unwrapped.wind_power == 10.0
+
+
+@pytest.mark.parametrize(
+    ("env_id", "parameters", "error", "message"),
+    [
+        (
+            "CartPole-v1",
+            {"pole_length": 2.0},
+            ValueError,
+            "CartPoleEnv has no perturbable parameter 'pole_length'; valid: length, masspole, masscart, force_mag, gravity",
+        ),
+        ("CartPole-v1", {"length": "long"}, TypeError, "perturbation length must be a real number"),
+        ("CartPole-v1", {"length": True}, TypeError, "perturbation length must be a real number"),
+        ("LunarLander-v3", {"enable_wind": 1.0}, TypeError, "perturbation enable_wind must be True or False"),
+    ],
+)
+def test_bad_perturbations_are_rejected_with_the_valid_names(env_id, parameters, error, message):
+    with pytest.raises(error) as info:
+        set_physics(gym.make(env_id), **parameters)
+    assert str(info.value).startswith(message) and "\n" not in str(info.value)
+
+
+def test_an_env_without_known_parameters_is_rejected():
+    with pytest.raises(ValueError, match="no perturbable parameters known for RiskyChoiceEnv; known envs: AcrobotEnv"):
+        set_physics(RiskyChoiceEnv(), length=1.0)
