@@ -155,6 +155,26 @@ def test_overflow_raises_a_clear_error_unless_weights_are_rescaled():
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
+@pytest.mark.parametrize(
+    ("baseline", "match"),
+    [
+        # w = -exp(60) ~ -1e26 fits in float32, but the gradient's square does not: Adam's state would be inf, and
+        # clip_grad_norm_'s own norm inf, its clip coefficient inf / inf = NaN (NaN policies, once, deep in training).
+        (None, r"the gradient's norm is .*\(beta=-1.0, max \|w_t\| = 1.142\d+e\+26\).*rescale_weights=True"),
+        # The value loss squares the weights: inf.
+        ("value", r"the loss is not finite \(beta=-1.0, .*value loss inf.*rescale_weights=True"),
+    ],
+)
+def test_weights_whose_square_overflows_raise_a_clear_error_not_a_nan(baseline, match):
+    env = KnownRewardEnv((-30.0, -30.0))
+    model = RSReinforce("MlpPolicy", env, beta=-1.0, gamma=1.0, baseline=baseline, n_episodes=2)
+    with pytest.raises(ExponentialWeightError, match=match):
+        model.learn(4)
+    model = RSReinforce("MlpPolicy", env, beta=-1.0, gamma=1.0, baseline=baseline, n_episodes=2, rescale_weights=True)
+    model.learn(40)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
 def test_vecnormalize_reward_normalisation_is_warned_about():
     env = VecNormalize(make_vec_env("CartPole-v1", n_envs=2), norm_obs=True, norm_reward=True)
     with pytest.warns(UserWarning, match="norm_reward"):

@@ -1,4 +1,5 @@
 import warnings
+from collections.abc import Iterable
 from dataclasses import fields, replace
 from typing import Any, ClassVar, TypeVar
 
@@ -14,12 +15,27 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
 from sb3_rsreinforce.common.checks import check_bool, check_learning_rate, check_positive_int, check_positive_real, check_real
+from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
 from sb3_rsreinforce.common.policies import sample_actions
 from sb3_rsreinforce.common.risk import kish_ess
 from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
+
+LARGEST_GRADIENT_NORM = float(np.sqrt(np.finfo(np.float32).max))
+"""Beyond this the square of the gradient overflows float32 (Adam's second moment, the norm clip_grad_norm_ computes)."""
+
+
+def gradient_norm(parameters: Iterable[th.nn.Parameter]) -> float:
+    """
+    The gradients' total 2-norm, computed in float64: ``clip_grad_norm_``'s float32 norm overflows to inf for large
+    weights, and its clip coefficient ``inf / inf`` then turns every gradient into NaN.
+
+    :param parameters: the policy's parameters, after ``backward()``
+    """
+    norms = [th.linalg.vector_norm(p.grad.detach().double()) for p in parameters if p.grad is not None]
+    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
 
 
 def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -402,10 +418,27 @@ class RSReinforce(OnPolicyAlgorithm):
         if self.weight_options.value_baseline:
             loss = loss + self.vf_coef * value_loss
 
+        if not th.isfinite(loss):  # e.g. a value head regressing weights near float32's range: their square overflows
+            terms = f"policy loss {policy_loss.item():.6g}"
+            if self.weight_options.value_baseline:
+                terms += f", value loss {value_loss.item():.6g}"
+            raise ExponentialWeightError(
+                f"the loss is not finite (beta={self.beta}, max |w_t| = {np.max(np.abs(batch.weights)):.6g}, {terms}). "
+                "Pass rescale_weights=True, which divides each batch's weights by their largest magnitude, "
+                "or use a smaller |beta|."
+            )
         self.policy.optimizer.zero_grad()
         loss.backward()
-        max_norm = float("inf") if self.max_grad_norm is None else self.max_grad_norm
-        grad_norm = th.nn.utils.clip_grad_norm_(self.policy.parameters(), max_norm)
+        grad_norm = gradient_norm(self.policy.parameters())
+        if not grad_norm <= LARGEST_GRADIENT_NORM:
+            raise ExponentialWeightError(
+                f"the gradient's norm is {grad_norm:.6g} (beta={self.beta}, max |w_t| = {np.max(np.abs(batch.weights)):.6g}): "
+                "its square overflows float32, which would leave Adam's second moment infinite (no learning) or the "
+                "parameters NaN. Pass rescale_weights=True, which divides each batch's weights by their largest "
+                "magnitude, or use a smaller |beta|."
+            )
+        if self.max_grad_norm is not None:
+            th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
         self.policy.optimizer.step()
 
         self._n_updates += 1
@@ -414,7 +447,7 @@ class RSReinforce(OnPolicyAlgorithm):
         self.logger.record("train/entropy_loss", entropy_loss.item())
         if self.weight_options.value_baseline:
             self.logger.record("train/value_loss", value_loss.item())
-        self.logger.record("train/grad_norm", grad_norm.item())
+        self.logger.record("train/grad_norm", grad_norm)
         self.logger.record("train/n_episodes", len(batch.episode_lengths))
         self.logger.record("train/beta", self.beta)
         self.logger.record("train/weight_mean", float(np.mean(batch.weights)))

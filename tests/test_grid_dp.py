@@ -1,0 +1,66 @@
+"""SlipperyGridEnv's dynamics, and the exact DP of the exponential criterion on it against brute force."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from sb3_rsreinforce.envs import SlipperyGridEnv
+from tests import grid_dp
+
+TINY = ("...", "S.G", "HHH")  # 5 non-terminal cells: 4^5 = 1024 deterministic stationary policies
+
+
+def test_transitions_are_distributions_and_the_env_samples_them():
+    env = SlipperyGridEnv()
+    for cell in range(env.n_cells):
+        for action in range(4):
+            assert sum(p for p, _, _ in env.transitions(cell, action)) == pytest.approx(1.0)
+    above_hazard = env.start + 1  # row 2, col 1: the hazard is below
+    expected = {target: p for p, target, _ in env.transitions(above_hazard, 1)}
+    right, up, down, left = above_hazard + 1, above_hazard - 5, above_hazard + 5, env.start
+    assert expected == pytest.approx({right: 0.925, up: 0.025, down: 0.025, left: 0.025})
+    env.reset(seed=0)
+    counts: dict[int, int] = {}
+    for _ in range(4000):
+        env.cell, env.steps = above_hazard, 0
+        env.step(1)
+        counts[env.cell] = counts.get(env.cell, 0) + 1
+    for target, p in expected.items():  # 4.5 binomial standard errors
+        assert abs(counts.get(target, 0) / 4000 - p) < 4.5 * np.sqrt(p * (1 - p) / 4000)
+
+
+def test_a_fall_ends_the_episode_with_the_hazard_penalty_and_long_episodes_are_truncated():
+    env = SlipperyGridEnv(slip=0.0, max_steps=3)
+    env.reset(seed=0)
+    env.cell = env.start + 1
+    _, reward, terminated, truncated, info = env.step(2)  # down, into the hazard
+    assert (reward, terminated, truncated, info["hazard"]) == (-16.0, True, False, True)
+    env.reset()
+    results = [env.step(3) for _ in range(3)]  # left, into the border: stays put
+    assert [r[3] for r in results] == [False, False, True] and not any(r[2] for r in results)
+
+
+@pytest.mark.parametrize("beta", [-0.5, -0.1, 0.0, 0.3])
+def test_dp_value_is_the_best_of_every_stationary_policy(beta):
+    env = SlipperyGridEnv(TINY, slip=0.2)
+    values, greedy = grid_dp.solve(env, beta)
+    cells = [c for c in range(env.n_cells) if not env.terminal(c)]
+    best = -np.inf
+    for actions in itertools.product(range(4), repeat=len(cells)):
+        policy = np.zeros(env.n_cells, dtype=int)
+        policy[cells] = actions
+        best = max(best, grid_dp.policy_value(env, policy, beta)[env.start])
+    assert values[env.start] == pytest.approx(best, abs=1e-8)
+    np.testing.assert_allclose(grid_dp.policy_value(env, greedy, beta)[cells], values[cells], atol=1e-8)
+
+
+def test_the_default_layout_switches_route_at_a_known_beta():
+    env = SlipperyGridEnv()
+    routes = {beta: grid_dp.route_name(env, grid_dp.solve(env, beta)[1]) for beta in (0.3, 0.0, -0.1, -0.2, -0.5)}
+    assert routes == {0.3: "short", 0.0: "short", -0.1: "short", -0.2: "safe", -0.5: "safe"}
+    low, high = -0.2, -0.1  # bisection: the switch
+    for _ in range(12):
+        middle = (low + high) / 2
+        low, high = (middle, high) if grid_dp.route_name(env, grid_dp.solve(env, middle)[1]) == "safe" else (low, middle)
+    assert -0.1317 < low < high < -0.1315
