@@ -1,0 +1,107 @@
+"""
+Which estimator default? The paper's raw weights, centred weights and a value baseline, side by side (issue 12, §3).
+
+At small |beta| the weight ``beta * exp(beta * R_t)`` is mostly the constant ``beta``. Centring it,
+``beta * expm1(beta * R_t)`` (a constant baseline equal to beta: unbiased), removes that constant; a learned value
+baseline removes a state-dependent one. This trains each arm on each setting for a few seeds and evaluates the final
+model deterministically (SB3's identity-env tests' criterion: a mean of 90 out of 100):
+
+- ``identity``: SB3's ``IdentityEnv(4)``, gamma 0.4, lr 0.002, one episode per update, 10x SB3's budget (12k steps);
+- ``identity_box``: ``IdentityEnvBox(eps=0.5)``, gamma 0.95, lr 1e-3, ``net_arch=[64, 64]``, ``log_std_init=-0.5``,
+  one episode per update, 10x SB3's budget (20k steps);
+- ``cartpole``: CartPole-v1 with the shipped zoo settings (beta -0.01, 1e5 steps);
+- ``acrobot``: Acrobot-v1 with the shipped zoo settings (beta +0.01, 5e5 steps; slow, opt-in).
+
+    python benchmarks/defaults.py --settings identity identity_box --seeds 3 4 5 --workers 2 [--json out.json]
+"""
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+import numpy as np
+
+ARMS = ("raw", "centred", "value")
+SETTINGS: dict[str, dict[str, Any]] = {
+    "identity": {"env": "identity", "steps": 12_000, "kwargs": {"beta": -0.01, "gamma": 0.4, "learning_rate": 0.002}},
+    "identity_box": {
+        "env": "identity_box",
+        "steps": 20_000,
+        "kwargs": {
+            "beta": -0.01,
+            "gamma": 0.95,
+            "learning_rate": 1e-3,
+            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5},
+        },
+    },
+    "cartpole": {"env": "CartPole-v1", "steps": 100_000, "kwargs": {"beta": -0.01}},
+    "acrobot": {"env": "Acrobot-v1", "steps": 500_000, "kwargs": {"beta": 0.01}},
+}
+
+
+def make_env(name: str) -> Any:
+    import gymnasium as gym
+    from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
+    from stable_baselines3.common.monitor import Monitor
+
+    if name == "identity":
+        return Monitor(IdentityEnv(4))
+    if name == "identity_box":
+        return Monitor(IdentityEnvBox(eps=0.5))
+    return Monitor(gym.make(name))
+
+
+def run(setting: str, arm: str, seed: int) -> dict[str, Any]:
+    import torch as th
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from sb3_rsreinforce import RSReinforce
+
+    th.set_num_threads(1)
+    config = SETTINGS[setting]
+    kwargs = dict(config["kwargs"])
+    if setting.startswith("identity"):
+        kwargs["n_episodes"] = 1
+    if arm == "centred":
+        kwargs["baseline"] = kwargs["beta"]  # beta * exp(beta R) - beta = beta * expm1(beta R)
+    elif arm == "value":
+        kwargs["baseline"] = "value"
+    start = time.perf_counter()
+    model = RSReinforce("MlpPolicy", make_env(config["env"]), seed=seed, device="cpu", **kwargs)
+    model.learn(config["steps"])
+    eval_env = make_env(config["env"])
+    eval_env.reset(seed=1000 + seed)
+    mean, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+    return {"setting": setting, "arm": arm, "seed": seed, "mean": float(mean), "seconds": time.perf_counter() - start}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--settings", nargs="+", choices=list(SETTINGS), default=["identity", "identity_box"])
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=[3, 4, 5])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--json", default=None, help="write every run's result here")
+    args = parser.parse_args()
+    jobs = [(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        results = list(pool.map(run, *zip(*jobs, strict=True)))
+    print(f"Deterministic evaluation, 10 episodes; median over seeds {args.seeds} [per seed]")
+    print("")
+    print("| setting | " + " | ".join(args.arms) + " |")
+    print("| --- |" + " --- |" * len(args.arms))
+    for setting in args.settings:
+        cells = []
+        for arm in args.arms:
+            means = [r["mean"] for r in results if r["setting"] == setting and r["arm"] == arm]
+            cells.append(f"{np.median(means):.1f} [{', '.join(f'{m:.1f}' for m in means)}]")
+        print(f"| {setting} | " + " | ".join(cells) + " |")
+    if args.json:
+        with open(args.json, "w") as file:
+            json.dump(results, file, indent=2)
+
+
+if __name__ == "__main__":
+    main()
