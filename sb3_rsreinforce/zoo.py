@@ -21,7 +21,8 @@ import importlib
 import os
 import runpy
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -141,27 +142,30 @@ def _option_value(args: Sequence[str], *names: str) -> str | None:
     return None
 
 
-def _risk_eval(args: list[str]) -> None:
-    """``rsreinforce-zoo risk-eval``: see :mod:`sb3_rsreinforce.risk_eval`; bad input is one line, exit code 2."""
-    try:
-        require_extra("zoo", "rl_zoo3", "optuna", "matplotlib", feature="rsreinforce-zoo")
-    except MissingExtraError as error:
-        sys.stderr.write(f"rsreinforce-zoo risk-eval: error: {error}\n")
-        raise SystemExit(2) from None
-    from sb3_rsreinforce import risk_eval
+BAD_INPUT = (ValueError, TypeError, FileNotFoundError, AssertionError)
+"""What rl_zoo3's scripts raise on bad input (an unknown env, a bad hyperparameter in the YAML, a missing file)."""
 
-    register()
+
+@contextmanager
+def _one_line_errors(command: str, errors: tuple[type[Exception], ...] = BAD_INPUT) -> Iterator[None]:
+    """
+    Bad input, and a missing extra, as one line and exit code 2: say what, not where.
+    ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback of bad input.
+    """
     try:
-        risk_eval.main(args)
-    except (ValueError, TypeError, FileNotFoundError, AssertionError, KeyError) as error:
+        yield
+    except MissingExtraError as error:
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: {error}\n")
+        raise SystemExit(2) from None
+    except errors as error:
         if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
             raise
-        sys.stderr.write(f"rsreinforce-zoo risk-eval: error: {type(error).__name__}: {error}\n")
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: {type(error).__name__}: {error}\n")
         raise SystemExit(2) from None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]``"""
+    """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]`` or ``rsreinforce-zoo risk-eval [options]``"""
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help") or args[0] not in (*SCRIPTS, "risk-eval"):
         usage = f"usage: rsreinforce-zoo {{{','.join(SCRIPTS)},risk-eval}} [options]\n"
@@ -171,35 +175,29 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stdout.write(usage + __doc__)
         return
     command, rest = args[0], args[1:]
-    if command == "risk-eval":
-        _risk_eval(rest)
+    if command == "risk-eval":  # ours: see sb3_rsreinforce.risk_eval (which also draws, with Matplotlib)
+        with _one_line_errors(command, (*BAD_INPUT, KeyError)):
+            require_extra("zoo", "rl_zoo3", "optuna", "matplotlib", feature="rsreinforce-zoo")
+            from sb3_rsreinforce import risk_eval
+
+            register()
+            risk_eval.main(rest)
         return
     algo = _option_value(rest, "--algo")
     if algo is None:
         rest = ["--algo", ALGO, *rest]
     if command == "train" and algo in (None, ALGO) and _option_value(rest, "-conf", "--conf-file") is None:
         rest += ["--conf-file", str(config_path())]
-    try:
+    with _one_line_errors(command):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
-    except MissingExtraError as error:
-        sys.stderr.write(f"rsreinforce-zoo {command}: error: {error}\n")
-        raise SystemExit(2) from None
-    register()
-    sys.argv = [f"rsreinforce-zoo {command}", *rest]
-    try:
+        register()
+        sys.argv = [f"rsreinforce-zoo {command}", *rest]
         if command == "train":
             importlib.import_module("rl_zoo3.train").train()
         elif command == "enjoy":
             importlib.import_module("rl_zoo3.enjoy").enjoy()
         else:
             runpy.run_module(SCRIPTS[command], run_name="__main__", alter_sys=True)
-    except (ValueError, TypeError, FileNotFoundError, AssertionError) as error:
-        # Bad input (an unknown env, a bad hyperparameter in the YAML, a missing file): say what, not where.
-        # RSREINFORCE_ZOO_TRACEBACK=1 shows the traceback.
-        if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
-            raise
-        sys.stderr.write(f"rsreinforce-zoo {command}: error: {type(error).__name__}: {error}\n")
-        raise SystemExit(2) from None
 
 
 if __name__ == "__main__":
