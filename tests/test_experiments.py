@@ -26,7 +26,8 @@ def test_a_tiny_run_writes_every_output(tiny_run):
     with (tiny_run / "results.csv").open() as file:
         rows = list(csv.DictReader(file))
     assert len(rows) == 2 * 2 * 30
-    assert set(rows[0]) == {"env", "arm", "beta", "loss_normalization", "seed", "episode", "return", "length", "timesteps"}
+    assert tuple(rows[0]) == (*paper.GROUP_COLUMNS, "seed", "episode", "return", "length", "timesteps")
+    assert {(r["episodes_per_update"], r["adam_eps"]) for r in rows} == {("10", "1e-05")}
     assert {(r["arm"], float(r["beta"])) for r in rows} == {("rs", -0.01), ("reinforce", 0.0)}
     summary_md = (tiny_run / "summary.md").read_text()
     assert "authors' results, beta = -0.01 | 9 | 162.0 | 195.9 | 713" in summary_md
@@ -111,7 +112,16 @@ def test_arm_configurations_come_from_the_paper_configs():
     kwargs = paper.arm_kwargs(spec)
     assert kwargs["baseline"] == -100.0 and kwargs["beta"] == 0.0 and kwargs["rescale_weights"] is False
     assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
-    assert kwargs["policy_kwargs"]["optimizer_kwargs"] == {"amsgrad": False}
+    assert kwargs["policy_kwargs"]["optimizer_kwargs"] == {"amsgrad": False, "eps": 1e-5}
+    assert kwargs["n_episodes"] == 10
+    as_written = paper.RunSpec("CartPole", "rs", -0.01, "step", 0, 20, episodes_per_update=1, adam_eps=1e-8)
+    kwargs = paper.arm_kwargs(as_written)
+    assert kwargs["n_episodes"] == 1 and kwargs["policy_kwargs"]["optimizer_kwargs"] == {"amsgrad": False, "eps": 1e-8}
+    assert (
+        as_written.name == "rs__beta-0.01__step__1ep__eps1e-08__seed0" and spec.name == "reinforce_const__beta+0__step__seed0"
+    )
+    label = paper.group_label("CartPole", "rs", -0.01, "step", 1, 1e-8)
+    assert label == "CartPole: rs (beta = -0.01, 1 episode per update, Adam eps 1e-08)"
     rescaled = paper.arm_kwargs(paper.RunSpec("CartPole", "rs_rescaled", -0.01, "step", 0, 20))
     assert rescaled["rescale_weights"] is True and rescaled["beta"] == -0.01
     assert paper.arm_kwargs(paper.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
@@ -137,7 +147,9 @@ def test_arm_configurations_come_from_the_paper_configs():
         (["--arms", "ppo"], "invalid choice: 'ppo'"),
         (["--env", "Pong"], "invalid choice: 'Pong'"),
         (["--seeds", "0"], "--seeds must be >= 1"),
-        (["--episodes", "25"], "--episodes must be a positive multiple of 10"),
+        (["--episodes", "25"], "--episodes must be a positive multiple of --episodes-per-update (10), got 25"),
+        (["--episodes-per-update", "0"], "--episodes-per-update must be >= 1"),
+        (["--adam-eps", "0"], "--adam-eps must be a positive number"),
         (["--workers", "0"], "--workers must be >= 1"),
     ],
 )

@@ -5,8 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from sb3_rsreinforce.envs import SlipperyGridEnv
-from tests import grid_dp
+from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
 TINY = ("...", "S.G", "HHH")  # 5 non-terminal cells: 4^5 = 1024 deterministic stationary policies
 
@@ -64,3 +63,37 @@ def test_the_default_layout_switches_route_at_a_known_beta():
         middle = (low + high) / 2
         low, high = (middle, high) if grid_dp.route_name(env, grid_dp.solve(env, middle)[1]) == "safe" else (low, middle)
     assert -0.1317 < low < high < -0.1315
+
+
+def test_the_value_of_a_stochastic_policy_matches_its_sampled_returns():
+    env = SlipperyGridEnv(TINY, slip=0.2, max_steps=10_000)
+    rng = np.random.default_rng(0)
+    beta = -0.3
+    probabilities = 0.5 * rng.dirichlet(np.ones(4), size=env.n_cells) + 0.5 * np.eye(4)[grid_dp.solve(env, beta)[1]]
+    value = grid_dp.policy_value(env, probabilities, beta)[env.start]
+    deterministic = np.argmax(probabilities, axis=1)
+    one_hot = np.eye(4)[deterministic]
+    np.testing.assert_allclose(grid_dp.policy_value(env, one_hot, beta), grid_dp.policy_value(env, deterministic, beta))
+    env.reset(seed=0)
+    returns = []
+    for _ in range(20_000):
+        env.reset()
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(rng.choice(4, p=probabilities[env.cell]))
+            total, done = total + reward, terminated or truncated
+        returns.append(total)
+    sampled = np.log(np.mean(np.exp(beta * np.array(returns)))) / beta
+    assert sampled == pytest.approx(value, abs=0.15)
+    assert value < float(np.mean(returns)) - 0.1  # risk aversion: below the mean
+
+
+def test_the_truncated_value_approaches_the_untruncated_one_and_counts_only_its_steps():
+    env = SlipperyGridEnv(TINY, slip=0.2)
+    _, policy = grid_dp.solve(env, -0.3)
+    full = grid_dp.policy_value(env, policy, -0.3)
+    np.testing.assert_allclose(grid_dp.policy_value(env, policy, -0.3, horizon=200), full, atol=1e-9)
+    stay = np.zeros(env.n_cells, dtype=int)  # up, into the border: never ends
+    assert grid_dp.policy_value(env, stay, -0.3)[env.start] == -np.inf
+    assert grid_dp.policy_value(SlipperyGridEnv(TINY, slip=0.0), stay, -0.3, horizon=7)[env.start] == pytest.approx(-7.0)
+    assert grid_dp.policy_value(SlipperyGridEnv(TINY, slip=0.0), stay, 0.0, horizon=7)[env.start] == pytest.approx(-7.0)

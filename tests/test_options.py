@@ -26,6 +26,9 @@ def hand_step_terms(rewards, lengths, beta, estimator, baseline, rescale_weights
     returns = np.array(returns)
     weights = returns if beta == 0 else beta * np.exp(beta * returns)
     scale = np.max(np.abs(weights)) if rescale_weights else 1.0
+    if baseline == "beta":  # centred weights, by expm1 (beta * expm1(beta * R) / beta^2 -> R at beta == 0)
+        centred = returns if beta == 0 else beta * np.expm1(beta * returns)
+        return centred / scale, np.array(discounts), np.array(coefficients)
     constant = baseline if isinstance(baseline, float) else 0.0
     return (weights - constant) / scale, np.array(discounts), np.array(coefficients)
 
@@ -79,6 +82,9 @@ CASES = [
     ("episode", 2.0, False, False, "step", 0.0),
     ("reward_to_go", None, True, True, "step", 0.0),
     ("episode", "value", True, True, "episode", 1.0),
+    ("reward_to_go", "beta", False, False, "step", -0.5),
+    ("episode", "beta", True, True, "episode", 0.4),
+    ("reward_to_go", "beta", False, False, "episode", 0.0),
 ]
 
 
@@ -153,7 +159,7 @@ def test_options_round_trip_through_save_and_load(tmp_path):
     [
         ({"estimator": "exact"}, ValueError, "estimator must be one of 'reward_to_go', 'episode'"),
         ({"estimator": None}, ValueError, "estimator"),
-        ({"baseline": "critic"}, ValueError, "baseline must be None, 'none', 'value' or a finite real number"),
+        ({"baseline": "critic"}, ValueError, "baseline must be None, 'none', 'beta', 'value' or a finite real number"),
         ({"baseline": True}, ValueError, "baseline"),
         ({"baseline": float("nan")}, ValueError, "baseline"),
         ({"loss_normalization": "batch"}, ValueError, "loss_normalization must be one of 'step', 'episode'"),

@@ -76,13 +76,13 @@ def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 def check_baseline(value: Any) -> str | float | None:
     """
-    :return: ``None`` (no baseline; ``"none"`` is accepted for YAML files), ``"value"`` (a learned state-value
-        baseline), or a finite float (a constant baseline)
+    :return: ``None`` (no baseline; ``"none"`` is accepted for YAML files), ``"beta"`` (the constant beta: centred
+        weights), ``"value"`` (a learned state-value baseline), or a finite float (a constant baseline)
     """
     if value is None or value == "none":
         return None
-    if value == "value":
-        return "value"
+    if value in ("beta", "value"):
+        return str(value)
     if isinstance(value, str) or isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"baseline must be None, 'none', 'value' or a finite real number (a constant); got {value!r}")
+        raise ValueError(f"baseline must be None, 'none', 'beta', 'value' or a finite real number (a constant); got {value!r}")
     return check_real("baseline", value)

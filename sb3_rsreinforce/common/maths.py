@@ -228,7 +228,7 @@ def step_weights(
         returns = episode_returns(rewards, lengths, gamma)
     weights = exponential_weights(returns, beta, rescale_weights=options.rescale_weights)
     log_scale = weight_log_scale(returns, beta) if options.rescale_weights else 0.0
-    baseline = options.constant_baseline
+    baseline = options.constant_baseline(beta)
     if baseline != 0:
         with np.errstate(under="ignore"):
             weights = weights - np.sign(baseline) * np.exp(np.log(abs(baseline)) - log_scale)

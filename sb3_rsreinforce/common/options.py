@@ -17,8 +17,9 @@ class WeightOptions:
 
     :param estimator: ``"reward_to_go"`` (the paper's Eq. 11: ``w_t = beta * exp(beta * R_t)``) or ``"episode"``
         (Eq. 15: ``w_t = beta * exp(beta * R(tau))`` on every step, the exact gradient of ``J_beta``)
-    :param baseline: ``None`` (no baseline), ``"value"`` (a learned state-value baseline ``b(s_t)``) or a float
-        (a constant subtracted from every ``w_t``); ``"none"`` is read as ``None``
+    :param baseline: ``None`` (no baseline: the paper's raw weights), ``"beta"`` (the constant beta: centred weights
+        ``beta * expm1(beta * R)``), ``"value"`` (a learned state-value baseline ``b(s_t)``) or a float (a constant
+        subtracted from every ``w_t``); ``"none"`` is read as ``None``
     :param gamma_t_weighting: ``d_t = gamma^t`` (Algorithm 1, line 8) instead of 1
     :param loss_normalization: ``"step"`` (``c_t = 1/N``, the mean over the batch's ``N`` steps) or ``"episode"``
         (``c_t = 1/(E * T_e)``, the mean over each episode's steps, averaged over the ``E`` episodes)
@@ -45,9 +46,10 @@ class WeightOptions:
         """Whether the baseline is the learned state value."""
         return self.baseline == "value"
 
-    @property
-    def constant_baseline(self) -> float:
-        """The constant subtracted from every weight (0.0 for no baseline or a learned one)."""
+    def constant_baseline(self, beta: float) -> float:
+        """The constant subtracted from every weight at risk parameter ``beta`` (0.0 for none or a learned one)."""
+        if self.baseline == "beta":
+            return beta
         return self.baseline if isinstance(self.baseline, float) else 0.0
 
     def hparams(self) -> dict[str, Any]:

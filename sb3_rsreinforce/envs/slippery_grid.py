@@ -14,7 +14,7 @@ LAYOUT = (
 """The default layout: start ``S``, goal ``G``, hazards ``H``. The short route (4 steps) runs along the hazards
 (row 2), the safe one (6 steps) a row above them. With the default slip and rewards, the exponential criterion's
 optimal route is the short one for ``beta`` above about -0.1316 and the safe one below, down to about -0.9
-(exact dynamic programming: ``tests/grid_dp.py``, ``tests/test_grid_dp.py``)."""
+(exact dynamic programming: :mod:`sb3_rsreinforce.envs.grid_dp`, tested in ``tests/test_grid_dp.py``)."""
 
 MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1))  # up, right, down, left
 
@@ -27,7 +27,7 @@ class SlipperyGridEnv(Env[np.ndarray, np.int64]):
     the goal ends it; a move into the border leaves the agent in place. The observation is the one-hot cell.
     Episodes are truncated after ``max_steps`` steps.
 
-    :meth:`transitions` lists the exact dynamics, for dynamic programming (``tests/grid_dp.py`` solves the
+    :meth:`transitions` lists the exact dynamics, for dynamic programming (:mod:`sb3_rsreinforce.envs.grid_dp` solves the
     exponential criterion exactly on it).
 
     :param layout: rows of ``.`` (free), ``S`` (start, one), ``G`` (goal) and ``H`` (hazard)

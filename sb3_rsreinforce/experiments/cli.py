@@ -12,16 +12,19 @@ from sb3_rsreinforce.common.extras import MissingExtraError, require_extra
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS
 from sb3_rsreinforce.experiments import __doc__ as DESCRIPTION
 from sb3_rsreinforce.experiments.paper import (
+    ADAM_EPS,
     ARMS,
     DEFAULT_BETAS,
     ENVS,
     EPISODES_PER_UPDATE,
     build_specs,
 )
-from sb3_rsreinforce.experiments.runner import run_all
+from sb3_rsreinforce.experiments import risky_path
+from sb3_rsreinforce.experiments.runner import Run, read_run, run_all
 
 EXTRA_MODULES = ("scipy", "matplotlib", "yaml", "tqdm")
 PROG = "python -m sb3_rsreinforce.experiments"
+RISKY_DOC = risky_path.__doc__
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -33,7 +36,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     reproduce.formatter_class = argparse.RawDescriptionHelpFormatter
     reproduce.add_argument("--env", nargs="+", choices=sorted(ENVS), default=["CartPole"])
     reproduce.add_argument("--seeds", type=int, default=20, help="seeds per arm (and beta, and normalisation)")
-    reproduce.add_argument("--episodes", type=int, default=2000, help="episodes per run, a multiple of 10")
+    reproduce.add_argument("--episodes", type=int, default=2000, help="episodes per run, a multiple of the batch")
     reproduce.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
     reproduce.add_argument("--out", type=Path, default=Path("runs/paper"))
     reproduce.add_argument(
@@ -43,21 +46,49 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     reproduce.add_argument(
         "--loss-normalizations", nargs="+", choices=LOSS_NORMALIZATIONS, default=["step"], help="for every arm but the sweep"
     )
-    args = reproduce_checks(parser, parser.parse_args(argv))
+    reproduce.add_argument(
+        "--episodes-per-update", type=int, default=EPISODES_PER_UPDATE, help="the batch (1: Algorithm 1 as written)"
+    )
+    reproduce.add_argument("--adam-eps", type=float, default=ADAM_EPS, help="Adam's eps (the authors' code: 1e-8)")
+    risky = commands.add_parser(
+        "risky-path", help="benchmark 2a: learned routes on SlipperyGridEnv against the exact DP", description=RISKY_DOC
+    )
+    risky.formatter_class = argparse.RawDescriptionHelpFormatter
+    risky.add_argument("--seeds", type=int, default=10, help="seeds per arm and beta")
+    risky.add_argument("--arms", nargs="+", choices=risky_path.ARMS, default=list(risky_path.ARMS))
+    risky.add_argument("--betas", nargs="+", type=float, default=list(risky_path.BETAS))
+    risky.add_argument("--timesteps", type=int, default=risky_path.TIMESTEPS, help="training steps per run")
+    risky.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
+    risky.add_argument("--out", type=Path, default=Path("runs/risky_path"))
+    args = parser.parse_args(argv)
+    if args.command == "reproduce":
+        return reproduce_checks(parser, args)
+    return common_checks(parser, args)
+
+
+def common_checks(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.Namespace:
+    """:return: ``args``, if the options every command has are in range; a usage error otherwise"""
+    if args.seeds < 1:
+        parser.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if any(not math.isfinite(beta) for beta in args.betas):
+        parser.error("--betas must be finite numbers")
+    if getattr(args, "timesteps", 1) < 1:
+        parser.error(f"--timesteps must be >= 1, got {args.timesteps}")
     return args
 
 
 def reproduce_checks(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.Namespace:
     """:return: ``args``, if every value is in range; a usage error otherwise"""
-    if args.seeds < 1:
-        parser.error(f"--seeds must be >= 1, got {args.seeds}")
-    if args.episodes < EPISODES_PER_UPDATE or args.episodes % EPISODES_PER_UPDATE:
-        parser.error(f"--episodes must be a positive multiple of {EPISODES_PER_UPDATE}, got {args.episodes}")
-    if args.workers < 1:
-        parser.error(f"--workers must be >= 1, got {args.workers}")
-    if any(not math.isfinite(beta) for beta in args.betas):
-        parser.error("--betas must be finite numbers")
-    return args
+    if args.episodes_per_update < 1:
+        parser.error(f"--episodes-per-update must be >= 1, got {args.episodes_per_update}")
+    if args.episodes < args.episodes_per_update or args.episodes % args.episodes_per_update:
+        batch = args.episodes_per_update
+        parser.error(f"--episodes must be a positive multiple of --episodes-per-update ({batch}), got {args.episodes}")
+    if not (math.isfinite(args.adam_eps) and args.adam_eps > 0):
+        parser.error(f"--adam-eps must be a positive number, got {args.adam_eps}")
+    return common_checks(parser, args)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -71,12 +102,21 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    specs: list[Run] = (
+        list(build_specs(args))
+        if args.command == "reproduce"
+        else list(risky_path.build_runs(args.arms, args.betas, args.seeds, args.timesteps))
+    )
     try:
-        run_all(build_specs(args), args.out, args.workers)
+        run_all(specs, args.out, args.workers)
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; rerun the same command to go on", file=sys.stderr)
         raise SystemExit(130) from None
-    summary = write_outputs(args.out)
+    if args.command == "reproduce":
+        summary = write_outputs(args.out)
+    else:
+        records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
+        summary = risky_path.write_outputs(records, args.out)
     print(f"{len(summary)} groups, {time.perf_counter() - start:.0f} s; wrote {args.out}/summary.md and the other outputs")
 
 

@@ -18,6 +18,25 @@ RS_ARMS = ("rs", "rs_rescaled", "sweep")  # run zoo_configs/paper/rs.yml
 RESCALED_ARMS = ("rs_rescaled", "sweep")  # with rescale_weights=True
 DEFAULT_BETAS = (-1.0, -0.1, -0.01, -0.001, 0.001, 0.01, 0.1, 1.0)
 EPISODES_PER_UPDATE = 10
+"""The paper's batch (Sec. V-B); Algorithm 1 as written, and the authors' published result files, use 1."""
+ADAM_EPS = 1e-5
+"""SB3's eps for Adam, the runner's default; the authors' code uses PyTorch's default, 1e-8."""
+
+
+GROUP_COLUMNS = ("env", "arm", "beta", "loss_normalization", "episodes_per_update", "adam_eps")
+"""The run fields that tell the groups of runs apart (a group's runs differ only by seed)."""
+
+
+def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float]:
+    """A ``results.csv`` row's group (its :data:`GROUP_COLUMNS`, typed: the CSV holds strings)."""
+    return (
+        row["env"],
+        row["arm"],
+        float(row["beta"]),
+        row["loss_normalization"],
+        int(row["episodes_per_update"]),
+        float(row["adam_eps"]),
+    )
 
 
 def make_env(env: str) -> gym.Env:
@@ -42,13 +61,25 @@ class RunSpec:
     loss_normalization: str
     seed: int
     episodes: int
+    episodes_per_update: int = EPISODES_PER_UPDATE
+    adam_eps: float = ADAM_EPS
 
     @property
     def name(self) -> str:
-        return f"{self.arm}__beta{self.beta:+g}__{self.loss_normalization}__seed{self.seed}"
+        batch = "" if self.episodes_per_update == EPISODES_PER_UPDATE else f"__{self.episodes_per_update}ep"
+        eps = "" if self.adam_eps == ADAM_EPS else f"__eps{self.adam_eps:g}"
+        return f"{self.arm}__beta{self.beta:+g}__{self.loss_normalization}{batch}{eps}__seed{self.seed}"
 
     def path(self, out: Path) -> Path:
         return out / "runs" / self.env / f"{self.name}.json"
+
+    def train(self) -> dict[str, Any]:
+        from sb3_rsreinforce.experiments.runner import train_run
+
+        return train_run(self)
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        return all(len(record.get(key, [])) == self.episodes for key in ("returns", "lengths", "timesteps"))
 
 
 def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
@@ -60,6 +91,8 @@ def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
     for key in ("n_envs", "n_timesteps", "normalize", "callback"):  # the zoo's keys, not RSReinforce's
         entry.pop(key, None)
     entry["policy_kwargs"] = eval(entry["policy_kwargs"], {"dict": dict, "nn": nn})  # the zoo's own string format
+    entry["policy_kwargs"]["optimizer_kwargs"] = {**entry["policy_kwargs"].get("optimizer_kwargs", {}), "eps": spec.adam_eps}
+    entry["n_episodes"] = spec.episodes_per_update
     entry["beta"] = spec.beta
     entry["loss_normalization"] = spec.loss_normalization
     entry["rescale_weights"] = spec.arm in RESCALED_ARMS
@@ -76,11 +109,21 @@ def build_specs(args: Any) -> list[RunSpec]:
             for beta in betas:
                 for normalization in normalizations:
                     for seed in range(args.seeds):
-                        specs.append(RunSpec(env, arm, float(beta), normalization, seed, args.episodes))
+                        spec = RunSpec(
+                            env, arm, float(beta), normalization, seed, args.episodes, args.episodes_per_update, args.adam_eps
+                        )
+                        specs.append(spec)
     return specs
 
 
-def group_label(env: str, arm: str, beta: float, loss_normalization: str) -> str:
+def group_label(
+    env: str,
+    arm: str,
+    beta: float,
+    loss_normalization: str,
+    episodes_per_update: int = EPISODES_PER_UPDATE,
+    adam_eps: float = ADAM_EPS,
+) -> str:
     """The summary's name of a group of runs, e.g. ``CartPole: rs (beta = -0.01, per-episode loss)``."""
     details = [f"beta = {beta:g}"]
     if arm == "reinforce_const":
@@ -89,4 +132,8 @@ def group_label(env: str, arm: str, beta: float, loss_normalization: str) -> str
         details.append("rescaled weights")
     if loss_normalization != "step":
         details.append("per-episode loss")
+    if episodes_per_update != EPISODES_PER_UPDATE:
+        details.append(f"{episodes_per_update} episode{'s' if episodes_per_update != 1 else ''} per update")
+    if adam_eps != ADAM_EPS:
+        details.append(f"Adam eps {adam_eps:g}")
     return f"{env}: {arm} ({', '.join(details)})"

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.paper import group_label
+from sb3_rsreinforce.experiments.paper import group_key, group_label
 from sb3_rsreinforce.experiments.runner import CSV_COLUMNS, collect_rows, read_csv
 from sb3_rsreinforce.experiments.statistics import bootstrap_band, moving_average, summarize
 
@@ -70,7 +70,7 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
     for row in rows:
         if (row["arm"] == "sweep") != sweep:
             continue
-        key = (row["arm"], float(row["beta"]), row["loss_normalization"])
+        key = group_key(row)[1:]
         curves.setdefault(row["env"], {}).setdefault(key, {}).setdefault(int(row["seed"]), []).append(float(row["return"]))
     if not curves:
         return None
@@ -78,12 +78,12 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
     figure = Figure(figsize=(6.5 * len(envs), 5.5), layout="constrained")
     axes = figure.subplots(1, len(envs), squeeze=False)[0]
     for axis, env in zip(axes, envs, strict=True):
-        for (arm, beta, normalization), seeds in sorted(curves[env].items()):
+        for (arm, beta, *options), seeds in sorted(curves[env].items()):
             length = min(len(v) for v in seeds.values())
             smoothed = moving_average(np.array([v[:length] for v in seeds.values()]), SMOOTHING)
             low, high = bootstrap_band(smoothed)
             x = np.arange(1, length + 1)
-            label = f"beta = {beta:g}" if sweep else group_label(env, arm, beta, normalization).split(": ", 1)[1]
+            label = f"beta = {beta:g}" if sweep else group_label(env, arm, beta, *options).split(": ", 1)[1]
             n_seeds = f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
             (line,) = axis.plot(x, smoothed.mean(axis=0), label=f"{env}: {label} ({n_seeds})")
             axis.fill_between(x, low, high, color=line.get_color(), alpha=0.2)

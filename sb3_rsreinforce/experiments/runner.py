@@ -1,4 +1,9 @@
-"""Training runs: one per spec, in worker processes, each written atomically to its own file and resumed by name."""
+"""
+Training runs: one per spec, in worker processes, each written atomically to its own file and resumed by name.
+
+A spec is anything with the :class:`Run` shape: the paper's :class:`~sb3_rsreinforce.experiments.paper.RunSpec`, a
+risky-path run, a robustness run. The runner only trains, writes, and skips what is finished.
+"""
 
 import csv
 import json
@@ -8,13 +13,34 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_rsreinforce.experiments.paper import RunSpec, arm_kwargs, make_env
+from sb3_rsreinforce.experiments.paper import GROUP_COLUMNS, RunSpec, arm_kwargs, make_env
 
-CSV_COLUMNS = ("env", "arm", "beta", "loss_normalization", "seed", "episode", "return", "length", "timesteps")
+CSV_COLUMNS = (*GROUP_COLUMNS, "seed", "episode", "return", "length", "timesteps")
+
+
+class Run(Protocol):
+    """What the runner needs of a spec: a frozen dataclass (picklable, and its fields are its identity) with these."""
+
+    __dataclass_fields__: ClassVar[dict[str, Any]]
+
+    @property
+    def name(self) -> str: ...
+
+    def path(self, out: Path) -> Path:
+        """The run's file under ``out``."""
+        ...
+
+    def train(self) -> dict[str, Any]:
+        """Train (and evaluate) the run: :return: its record, JSON-serialisable, holding ``"spec": asdict(self)``"""
+        ...
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        """Whether ``record`` (with ``"spec"`` already checked) is a finished run of this spec."""
+        ...
 
 
 class EpisodeRecorder(BaseCallback):
@@ -66,25 +92,24 @@ def write_atomically(path: Path, record: dict[str, Any]) -> None:
     os.replace(temporary, path)
 
 
-def read_run(spec: RunSpec, out: Path) -> dict[str, Any] | None:
+def read_run(spec: Run, out: Path) -> dict[str, Any] | None:
     """:return: the finished run's record, or None if it is missing, partial, corrupt or of another spec"""
     try:
         record = json.loads(spec.path(out).read_text())
     except (OSError, ValueError):
         return None
-    complete = isinstance(record, dict) and record.get("spec") == asdict(spec)
-    if not complete or not all(len(record.get(key, [])) == spec.episodes for key in ("returns", "lengths", "timesteps")):
+    if not isinstance(record, dict) or record.get("spec") != asdict(spec) or not spec.is_complete(record):
         return None
     return record
 
 
-def execute(spec: RunSpec, out: str) -> RunSpec:
+def execute(spec: Run, out: str) -> Run:
     """Worker entry point: train and write one run."""
-    write_atomically(spec.path(Path(out)), train_run(spec))
+    write_atomically(spec.path(Path(out)), spec.train())
     return spec
 
 
-def run_all(specs: Sequence[RunSpec], out: Path, workers: int) -> None:
+def run_all(specs: Sequence[Run], out: Path, workers: int) -> None:
     """Train every spec that has no finished run in ``out``, in ``workers`` processes, with a progress bar."""
     from tqdm import tqdm
 
@@ -126,10 +151,7 @@ def collect_rows(out: Path) -> list[dict[str, Any]]:
         ):
             rows.append(
                 {
-                    "env": spec.env,
-                    "arm": spec.arm,
-                    "beta": spec.beta,
-                    "loss_normalization": spec.loss_normalization,
+                    **{column: getattr(spec, column) for column in GROUP_COLUMNS},
                     "seed": spec.seed,
                     "episode": index + 1,
                     "return": ret,

@@ -6,7 +6,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from sb3_rsreinforce.experiments.paper import THRESHOLD, group_label
+from sb3_rsreinforce.experiments.paper import THRESHOLD, group_key, group_label
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -59,14 +59,14 @@ def run_metrics(returns: np.ndarray, threshold: float) -> dict[str, float | int 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """
-    Summary of ``results.csv`` rows, per (env, arm, beta, normalisation): for each metric of :func:`run_metrics`, the
+    Summary of ``results.csv`` rows, per group (``paper.GROUP_COLUMNS``): for each metric of :func:`run_metrics`, the
     IQM over seeds and its 95% bootstrap interval; for the episodes to threshold also the median over seeds and the
     number of seeds that never reach it (for the IQM, those count as the episode budget: a lower bound).
     """
     runs: dict[tuple, dict[int, list[float]]] = {}
     budget: dict[tuple, int] = {}
     for row in rows:
-        key = (row["env"], row["arm"], float(row["beta"]), row["loss_normalization"])
+        key = group_key(row)
         runs.setdefault(key, {}).setdefault(int(row["seed"]), []).append(float(row["return"]))
     summary: dict[str, Any] = {}
     for key in sorted(runs):
@@ -82,6 +82,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "arm": key[1],
             "beta": key[2],
             "loss_normalization": key[3],
+            "episodes_per_update": key[4],
+            "adam_eps": key[5],
             "seeds": len(per_seed),
             "episodes": budget[key],
             "mean": iqm_with_interval([m["mean"] for m in per_seed.values()]),

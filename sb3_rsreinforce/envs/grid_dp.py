@@ -1,10 +1,12 @@
 """
-Exact dynamic programming of the exponential criterion on SlipperyGridEnv (a test oracle, like tiny_mdp.py).
+Exact dynamic programming of the exponential criterion on SlipperyGridEnv: the oracle of the risky-path benchmark
+(``python -m sb3_rsreinforce.experiments risky-path``), checked against brute force in tests/test_grid_dp.py.
 
 For gamma = 1 the criterion has an exact Bellman recursion in certainty-equivalent units,
 ``V(s) = max_a (1/beta) log E[exp(beta (r + V(s')))]`` (the expectation at ``beta == 0``), right for both signs of
 beta. :func:`solve` iterates it to its fixed point; :func:`policy_value` evaluates one stationary policy exactly by a
-linear solve (in the exponential domain), the independent check that tests/test_grid_dp.py uses by brute force.
+linear solve (in the exponential domain), the independent check that tests/test_grid_dp.py uses by brute force,
+and also the exact value of a trained, stochastic policy.
 """
 
 import numpy as np
@@ -44,25 +46,40 @@ def solve(env: SlipperyGridEnv, beta: float, tol: float = 1e-12, max_iter: int =
     return values, policy
 
 
-def policy_value(env: SlipperyGridEnv, policy: np.ndarray, beta: float) -> np.ndarray:
+def policy_value(env: SlipperyGridEnv, policy: np.ndarray, beta: float, horizon: int | None = None) -> np.ndarray:
     """
-    The exact certainty equivalent of every cell under a stationary deterministic policy, by one linear solve:
+    The exact certainty equivalent of every cell under a stationary policy, by one linear solve:
     ``U = E[exp(beta R)]`` satisfies ``U(s) = sum P(s'|s) exp(beta r) U(s')`` with ``U = 1`` at terminals (``E[R]``
     and the plain Bellman equation at ``beta == 0``). Where that series diverges the value is ``-inf``.
+
+    :param policy: an action per cell (deterministic), or a ``(n_cells, 4)`` array of action probabilities
+    :param horizon: None (no truncation), or the episodes' truncation in steps (the env's ``max_steps``): the value
+        of at most ``horizon`` steps, by as many backups (always finite)
     """
+    probabilities = np.asarray(policy, dtype=np.float64)
+    if probabilities.ndim == 1:
+        probabilities = np.eye(4)[np.asarray(policy, dtype=int)]
     cells = [c for c in range(env.n_cells) if not env.terminal(c)]
     index = {c: i for i, c in enumerate(cells)}
     matrix, constant = np.zeros((len(cells), len(cells))), np.zeros(len(cells))
     for c in cells:
-        for p, target, reward in env.transitions(c, int(policy[c])):
-            factor = p if beta == 0 else p * np.exp(beta * reward)
-            if env.terminal(target):
-                constant[index[c]] += p * reward if beta == 0 else factor
-            else:
-                matrix[index[c], index[target]] += factor
-                if beta == 0:
-                    constant[index[c]] += p * reward
+        for action in np.flatnonzero(probabilities[c]):
+            for p, target, reward in env.transitions(c, int(action)):
+                p = p * probabilities[c, action]
+                factor = p if beta == 0 else p * np.exp(beta * reward)
+                if env.terminal(target):
+                    constant[index[c]] += p * reward if beta == 0 else factor
+                else:
+                    matrix[index[c], index[target]] += factor
+                    if beta == 0:
+                        constant[index[c]] += p * reward
     values = np.zeros(env.n_cells)
+    if horizon is not None:
+        solution: np.ndarray = np.ones(len(cells)) if beta != 0 else np.zeros(len(cells))  # truncation ends it
+        for _ in range(horizon):
+            solution = matrix @ solution + constant
+        values[cells] = solution if beta == 0 else np.log(solution) / beta
+        return values
     # The series U = sum_k M^k c converges only if the spectral radius of M is below 1: at beta == 0 a policy that
     # may never end, at beta < 0 one whose costs grow faster than its chance to end (its U is infinite, its CE -inf).
     if np.max(np.abs(np.linalg.eigvals(matrix))) >= 1 - 1e-12:

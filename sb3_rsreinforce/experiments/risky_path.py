@@ -1,0 +1,238 @@
+"""
+Benchmark 2a: a risky path in a sequential task, checked against exact dynamic programming.
+
+``SlipperyGridEnv``'s default layout has a short route along hazards and a longer safe one. The exact DP of the
+exponential criterion (:mod:`sb3_rsreinforce.envs.grid_dp`) says which is optimal for each beta: the short one above
+beta = -0.1316, the safe one below (down to about -0.9). Each run trains RSReinforce with one weight arm at one beta,
+then measures:
+
+- the learned route: the path of the deterministic policy from the start when nothing slips, against the DP's;
+- the exact certainty equivalent of the trained (stochastic) policy at the run's beta, over the episodes' 30 steps,
+  and its regret against the DP's policy, both by backups through the exact dynamics (no sampling noise);
+- with sampled actions (the policy that was trained), ``EVAL_EPISODES`` episodes: the mean return, CVaR_0.1 and the
+  hazard rate.
+
+Arms (the weight options of section 3 of the issue): ``raw`` (the paper's ``beta * exp(beta * R_t)``), ``centred``
+(``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline).
+"""
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ARMS = ("raw", "centred", "value")
+BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
+ENV_KWARGS: dict[str, Any] = {"max_steps": 30}
+"""The default layout, slip and rewards; episodes truncated at 30 steps (the DP's routes take 4 and 6)."""
+TIMESTEPS = 60_000
+EVAL_EPISODES = 200
+CVAR_ALPHA = 0.1
+
+
+@dataclass(frozen=True)
+class PathRun:
+    """One RSReinforce run on the risky path."""
+
+    arm: str
+    beta: float
+    seed: int
+    timesteps: int = TIMESTEPS
+
+    @property
+    def name(self) -> str:
+        return f"{self.arm}__beta{self.beta:+g}__seed{self.seed}"
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / "risky_path" / f"{self.name}.json"
+
+    def kwargs(self) -> dict[str, Any]:
+        """RSReinforce's keyword arguments: the library's defaults, the run's beta, and the arm's baseline."""
+        baseline: dict[str, Any] = {"raw": {}, "centred": {"baseline": self.beta}, "value": {"baseline": "value"}}
+        return {"beta": self.beta, **baseline[self.arm]}
+
+    def train(self) -> dict[str, Any]:
+        return train_and_measure(self)
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        return len(record.get("returns", [])) == EVAL_EPISODES and "route" in record
+
+
+def policy_probabilities(model: Any, n_cells: int) -> np.ndarray:
+    """The trained policy's action probabilities in every cell (one-hot observations), ``(n_cells, 4)``."""
+    import torch as th
+
+    with th.no_grad():
+        observations = th.eye(n_cells, device=model.device)
+        return model.policy.get_distribution(observations).distribution.probs.cpu().numpy().astype(np.float64)
+
+
+def train_and_measure(run: PathRun) -> dict[str, Any]:
+    import torch as th
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    from sb3_rsreinforce import RSReinforce
+    from sb3_rsreinforce.common.risk import cvar
+    from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
+
+    th.set_num_threads(1)
+    start = time.perf_counter()
+    model = RSReinforce("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
+    model.learn(run.timesteps)
+    grid = SlipperyGridEnv(**ENV_KWARGS)
+    probabilities = policy_probabilities(model, grid.n_cells)
+    greedy = np.argmax(probabilities, axis=1)
+    _, dp_policy = grid_dp.solve(grid, run.beta)
+    hazards = []
+
+    def count_hazards(local: dict[str, Any], _: dict[str, Any]) -> None:
+        if local["done"]:
+            hazards.append(bool(local["info"].get("hazard", False)))
+
+    eval_env = Monitor(SlipperyGridEnv(**ENV_KWARGS))
+    eval_env.reset(seed=10_000 + run.seed)
+    episode_returns, lengths = evaluate_policy(
+        model, eval_env, EVAL_EPISODES, deterministic=False, return_episode_rewards=True, callback=count_hazards
+    )
+    returns = np.asarray(episode_returns, dtype=np.float64)
+    horizon = grid.max_steps  # the episodes are truncated: so are their exact values
+    exact = float(grid_dp.policy_value(grid, probabilities, run.beta, horizon)[grid.start])
+    optimum = float(grid_dp.policy_value(grid, dp_policy, run.beta, horizon)[grid.start])
+    return {
+        "spec": asdict(run),
+        "kwargs": run.kwargs(),
+        "seconds": round(time.perf_counter() - start, 2),
+        "route": grid_dp.route_name(grid, greedy),
+        "dp_route": grid_dp.route_name(grid, dp_policy),
+        "exact_ce": exact,
+        "dp_ce": optimum,
+        "start_probabilities": probabilities[grid.start].tolist(),
+        "returns": returns.tolist(),
+        "lengths": np.asarray(lengths, dtype=int).tolist(),
+        "hazard_rate": float(np.mean(hazards)),
+        "cvar": float(cvar(returns, CVAR_ALPHA)),
+    }
+
+
+def build_runs(arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int = TIMESTEPS) -> list[PathRun]:
+    """Every run: per arm, beta and seed (``centred`` at beta 0 is ``raw``, so it is left out)."""
+    return [
+        PathRun(arm, float(beta), seed, timesteps)
+        for arm in arms
+        for beta in betas
+        if not (arm == "centred" and beta == 0)
+        for seed in range(seeds)
+    ]
+
+
+def switch_beta(tolerance: float = 1e-4) -> float:
+    """The beta where the DP's optimal route switches from short to safe, by bisection on [-0.5, 0]."""
+    from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
+
+    grid = SlipperyGridEnv(**ENV_KWARGS)
+    low, high = -0.5, 0.0
+    while high - low > tolerance:
+        middle = (low + high) / 2
+        safe = grid_dp.route_name(grid, grid_dp.solve(grid, middle, tol=1e-9)[1]) == "safe"
+        low, high = (middle, high) if safe else (low, middle)
+    return (low + high) / 2
+
+
+def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per (arm, beta): routes, the share matching the DP, and IQMs with 95% bootstrap intervals over seeds."""
+    from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+
+    groups: dict[tuple[str, float], list[dict[str, Any]]] = {}
+    for record in records:
+        groups.setdefault((record["spec"]["arm"], record["spec"]["beta"]), []).append(record)
+    summary: dict[str, Any] = {}
+    for (arm, beta), group in sorted(groups.items(), key=lambda item: (ARMS.index(item[0][0]), -item[0][1])):
+        routes = [r["route"] for r in group]
+        summary[f"{arm} (beta = {beta:g})"] = {
+            "arm": arm,
+            "beta": beta,
+            "seeds": len(group),
+            "dp_route": group[0]["dp_route"],
+            "dp_ce": group[0]["dp_ce"],
+            "routes": {name: routes.count(name) for name in ("short", "safe", "other")},
+            "matches_dp": sum(r["route"] == r["dp_route"] for r in group),
+            "regret": iqm_with_interval([r["dp_ce"] - r["exact_ce"] for r in group]),
+            "mean": iqm_with_interval([float(np.mean(r["returns"])) for r in group]),
+            "cvar": iqm_with_interval([r["cvar"] for r in group]),
+            "hazard_rate": iqm_with_interval([r["hazard_rate"] for r in group]),
+            "seconds": float(sum(r["seconds"] for r in group)),
+        }
+    return summary
+
+
+def summary_markdown(summary: dict[str, Any], switch: float) -> str:
+    def cell(metric: dict[str, float], digits: int = 2) -> str:
+        return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f}, {metric['ci_high']:.{digits}f}]"
+
+    lines = [
+        f"DP switch: the optimal route is short above beta = {switch:.4f} and safe below.",
+        "IQM over seeds [95% bootstrap interval]. Regret: the DP optimum's certainty equivalent minus the trained",
+        f"policy's, exact, at the run's beta. Mean, CVaR_{CVAR_ALPHA:g} and hazard rate: {EVAL_EPISODES} episodes with"
+        " sampled actions.",
+        "",
+        "| arm | beta | DP route | learned routes (short/safe/other) | matches DP | regret (CE) | mean | CVaR_0.1 |"
+        " hazard rate |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in summary.values():
+        routes = "/".join(str(row["routes"][name]) for name in ("short", "safe", "other"))
+        lines.append(
+            f"| {row['arm']} | {row['beta']:g} | {row['dp_route']} | {routes} | {row['matches_dp']}/{row['seeds']} |"
+            f" {cell(row['regret'])} | {cell(row['mean'])} | {cell(row['cvar'])} | {cell(row['hazard_rate'], 3)} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(summary: dict[str, Any], switch: float, path: Path) -> None:
+    """Three panels over beta, one line per arm: share of seeds on the DP route, CE regret, hazard rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, 3, figsize=(14, 4), sharex=True, layout="constrained")
+    for arm in ARMS:
+        rows = sorted((row for row in summary.values() if row["arm"] == arm), key=lambda row: row["beta"])
+        if not rows:
+            continue
+        betas = [row["beta"] for row in rows]
+        (line,) = axes[0].plot(betas, [row["matches_dp"] / row["seeds"] for row in rows], marker="o", label=arm)
+        for axis, metric in ((axes[1], "regret"), (axes[2], "hazard_rate")):
+            values = np.array([[row[metric]["iqm"], row[metric]["ci_low"], row[metric]["ci_high"]] for row in rows])
+            error = [values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]]
+            axis.errorbar(betas, values[:, 0], yerr=error, marker="o", capsize=3, color=line.get_color())
+    titles = ("learned route = DP route", "regret (DP CE - trained CE)", "hazard rate (sampled actions)")
+    ylabels = ("fraction of seeds", "certainty equivalent, return units", "falls per episode")
+    for axis, title, ylabel in zip(axes, titles, ylabels, strict=True):
+        axis.axvline(switch, color="grey", linestyle=":", linewidth=1)
+        axis.set_title(title)
+        axis.set_xlabel("beta")
+        axis.set_ylabel(ylabel)
+        axis.grid(alpha=0.3)
+    axes[0].set_ylim(-0.05, 1.05)
+    figure.legend(loc="outside right center", title="arm")
+    figure.suptitle(f"Risky path (SlipperyGridEnv): the DP's route switches short -> safe at beta = {switch:.3f} (dotted)")
+    figure.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(figure)
+
+
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.json``, ``summary.md`` and ``risky_path.png`` in ``out``."""
+    import json
+
+    switch = switch_beta()
+    summary = summarize(records)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps({"switch_beta": switch, "groups": summary}, indent=2))
+    (out / "summary.md").write_text(summary_markdown(summary, switch))
+    plot(summary, switch, out / "risky_path.png")
+    return summary
