@@ -12,18 +12,26 @@ model deterministically (SB3's identity-env tests' criterion: a mean of 90 out o
 - ``cartpole``: CartPole-v1 with the shipped zoo settings (beta -0.01, 1e5 steps);
 - ``acrobot``: Acrobot-v1 with the shipped zoo settings (beta +0.01, 5e5 steps; slow, opt-in).
 
-    python benchmarks/defaults.py --settings identity identity_box --seeds 3 4 5 --workers 2 [--json out.json]
+    python benchmarks/defaults.py --settings identity identity_box --seeds 3 4 5 6 7 --workers 2 --out runs/defaults \
+        [--json out.json]
+
+Runs go through the experiment runner (one file per run under ``--out``; a rerun does only the missing ones).
 """
 
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-ARMS = ("raw", "centred", "value")
+from sb3_rsreinforce.experiments.runner import read_run, run_all
+
+BASELINES = {"raw": None, "centred": "beta", "value": "value"}
+"""Each arm's ``baseline``: none (the paper's weights), the constant beta (``beta * expm1(beta R)``), a value net."""
+ARMS = tuple(BASELINES)
 SETTINGS: dict[str, dict[str, Any]] = {
     "identity": {"env": "identity", "steps": 12_000, "kwargs": {"beta": -0.01, "gamma": 0.4, "learning_rate": 0.002}},
     "identity_box": {
@@ -53,6 +61,28 @@ def make_env(name: str) -> Any:
     return Monitor(gym.make(name))
 
 
+@dataclass(frozen=True)
+class DefaultsRun:
+    """One arm on one setting with one seed: trained, then evaluated deterministically over 10 episodes."""
+
+    setting: str
+    arm: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.arm}__seed{self.seed}"
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / self.setting / f"{self.name}.json"
+
+    def train(self, out: Path) -> dict[str, Any]:
+        return {"spec": asdict(self), **run(self.setting, self.arm, self.seed)}
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        return "mean" in record
+
+
 def run(setting: str, arm: str, seed: int) -> dict[str, Any]:
     import torch as th
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -64,17 +94,15 @@ def run(setting: str, arm: str, seed: int) -> dict[str, Any]:
     kwargs = dict(config["kwargs"])
     if setting.startswith("identity"):
         kwargs["n_episodes"] = 1
-    if arm == "centred":
-        kwargs["baseline"] = kwargs["beta"]  # beta * exp(beta R) - beta = beta * expm1(beta R)
-    elif arm == "value":
-        kwargs["baseline"] = "value"
+    kwargs["baseline"] = BASELINES[arm]  # explicit: the arms do not depend on the library's default
     start = time.perf_counter()
     model = RSReinforce("MlpPolicy", make_env(config["env"]), seed=seed, device="cpu", **kwargs)
     model.learn(config["steps"])
     eval_env = make_env(config["env"])
     eval_env.reset(seed=1000 + seed)
-    mean, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
-    return {"setting": setting, "arm": arm, "seed": seed, "mean": float(mean), "seconds": time.perf_counter() - start}
+    returns, _ = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True, return_episode_rewards=True)
+    mean = float(np.mean(returns))
+    return {"setting": setting, "arm": arm, "seed": seed, "mean": mean, "seconds": round(time.perf_counter() - start, 1)}
 
 
 def main() -> None:
@@ -83,11 +111,12 @@ def main() -> None:
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[3, 4, 5])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=Path("runs/defaults"), help="the runner's folder (resumable)")
     parser.add_argument("--json", default=None, help="write every run's result here")
     args = parser.parse_args()
-    jobs = [(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        results = list(pool.map(run, *zip(*jobs, strict=True)))
+    specs = [DefaultsRun(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
+    run_all(specs, args.out, args.workers)
+    results = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
     print(f"Deterministic evaluation, 10 episodes; median over seeds {args.seeds} [per seed]")
     print("")
     print("| setting | " + " | ".join(args.arms) + " |")

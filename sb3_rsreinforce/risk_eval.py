@@ -67,11 +67,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return args
 
 
-def load(algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[str, Any], seed: int) -> tuple[Any, Any]:
-    """The model and its test env, as rl_zoo3's ``enjoy`` builds them (with the perturbation as an env wrapper)."""
+def load(
+    algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[str, Any], seed: int, n_envs: int = 1
+) -> tuple[Any, Any]:
+    """
+    The model and its test env, as rl_zoo3's ``enjoy`` builds them (with the perturbation as an env wrapper).
+
+    :param n_envs: copies of the test env (a VecEnv of several evaluates the same episodes in fewer, batched steps)
+    """
     import yaml
     from rl_zoo3 import ALGOS, create_test_env, get_saved_hyperparams
-    from rl_zoo3.exp_manager import ExperimentManager
+    from stable_baselines3.common.vec_env import DummyVecEnv
     from rl_zoo3.utils import EnvironmentName, get_model_path
 
     env_name = EnvironmentName(env_id)
@@ -88,14 +94,14 @@ def load(algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[st
         hyperparams["env_wrapper"] = [*wrappers, {PERTURBATION_WRAPPER: perturbation}]
     env = create_test_env(
         env_name.gym_id,
-        n_envs=1,
+        n_envs=n_envs,
         stats_path=stats_path,
         seed=seed,
         log_dir=None,
         should_render=False,
         hyperparams=hyperparams,
         env_kwargs=env_kwargs,
-        vec_env_cls=ExperimentManager.default_vec_env_cls,
+        vec_env_cls=DummyVecEnv,  # in this process: small envs gain nothing from subprocesses
     )
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     model = ALGOS[algo].load(model_path, device="cpu", custom_objects=custom_objects)

@@ -19,7 +19,7 @@ from sb3_rsreinforce.experiments.paper import (
     EPISODES_PER_UPDATE,
     build_specs,
 )
-from sb3_rsreinforce.experiments import risky_path
+from sb3_rsreinforce.experiments import risky_path, robustness
 from sb3_rsreinforce.experiments.runner import Run, read_run, run_all
 
 EXTRA_MODULES = ("scipy", "matplotlib", "yaml", "tqdm")
@@ -60,6 +60,17 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     risky.add_argument("--timesteps", type=int, default=risky_path.TIMESTEPS, help="training steps per run")
     risky.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
     risky.add_argument("--out", type=Path, default=Path("runs/risky_path"))
+    robust = commands.add_parser(
+        "robustness", help="benchmark 2b: models trained on nominal physics, evaluated on perturbed physics",
+        description=robustness.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    robust.add_argument("--env", nargs="+", choices=robustness.ENVS, default=list(robustness.ENVS))
+    robust.add_argument("--arms", nargs="+", choices=robustness.ARMS, default=list(robustness.ARMS))
+    robust.add_argument("--betas", nargs="+", type=float, default=list(robustness.BETAS), help="of the rsreinforce arm")
+    robust.add_argument("--seeds", type=int, default=10, help="seeds per arm (and beta)")
+    robust.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the env's budget)")
+    robust.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
+    robust.add_argument("--out", type=Path, default=Path("runs/robustness"))
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         return reproduce_checks(parser, args)
@@ -74,7 +85,7 @@ def common_checks(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         parser.error(f"--workers must be >= 1, got {args.workers}")
     if any(not math.isfinite(beta) for beta in args.betas):
         parser.error("--betas must be finite numbers")
-    if getattr(args, "timesteps", 1) < 1:
+    if (getattr(args, "timesteps", None) or 1) < 1:
         parser.error(f"--timesteps must be >= 1, got {args.timesteps}")
     return args
 
@@ -98,25 +109,34 @@ def main(argv: Sequence[str] | None = None) -> None:
         require_extra("experiments", *EXTRA_MODULES, feature=PROG)
     except MissingExtraError as error:
         sys.exit(f"{PROG}: error: {error}")
+    if args.command == "robustness":
+        try:
+            require_extra("zoo", "rl_zoo3", feature=f"{PROG} robustness")
+        except MissingExtraError as error:
+            sys.exit(f"{PROG}: error: {error}")
     from sb3_rsreinforce.experiments.report import write_outputs  # SciPy and Matplotlib
 
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    specs: list[Run] = (
-        list(build_specs(args))
-        if args.command == "reproduce"
-        else list(risky_path.build_runs(args.arms, args.betas, args.seeds, args.timesteps))
-    )
+    specs: list[Run]
+    if args.command == "reproduce":
+        specs = list(build_specs(args))
+    elif args.command == "risky-path":
+        specs = list(risky_path.build_runs(args.arms, args.betas, args.seeds, args.timesteps))
+    else:
+        specs = list(robustness.build_runs(args.env, args.arms, args.betas, args.seeds, args.timesteps))
     try:
         run_all(specs, args.out, args.workers)
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; rerun the same command to go on", file=sys.stderr)
         raise SystemExit(130) from None
+    records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
     if args.command == "reproduce":
         summary = write_outputs(args.out)
-    else:
-        records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
+    elif args.command == "risky-path":
         summary = risky_path.write_outputs(records, args.out)
+    else:
+        summary = robustness.write_outputs(records, args.out)
     print(f"{len(summary)} groups, {time.perf_counter() - start:.0f} s; wrote {args.out}/summary.md and the other outputs")
 
 

@@ -73,7 +73,7 @@ class RunSpec:
     def path(self, out: Path) -> Path:
         return out / "runs" / self.env / f"{self.name}.json"
 
-    def train(self) -> dict[str, Any]:
+    def train(self, out: Path) -> dict[str, Any]:
         from sb3_rsreinforce.experiments.runner import train_run
 
         return train_run(self)

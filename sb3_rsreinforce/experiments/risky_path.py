@@ -54,7 +54,7 @@ class PathRun:
         baseline: dict[str, Any] = {"raw": {}, "centred": {"baseline": self.beta}, "value": {"baseline": "value"}}
         return {"beta": self.beta, **baseline[self.arm]}
 
-    def train(self) -> dict[str, Any]:
+    def train(self, out: Path) -> dict[str, Any]:
         return train_and_measure(self)
 
     def is_complete(self, record: dict[str, Any]) -> bool:

@@ -34,8 +34,13 @@ class Run(Protocol):
         """The run's file under ``out``."""
         ...
 
-    def train(self) -> dict[str, Any]:
-        """Train (and evaluate) the run: :return: its record, JSON-serialisable, holding ``"spec": asdict(self)``"""
+    def train(self, out: Path) -> dict[str, Any]:
+        """
+        Train (and evaluate) the run.
+
+        :param out: the sweep's folder, for files a run keeps beside its record (a zoo log folder, say)
+        :return: the run's record, JSON-serialisable, holding ``"spec": asdict(self)``
+        """
         ...
 
     def is_complete(self, record: dict[str, Any]) -> bool:
@@ -105,7 +110,7 @@ def read_run(spec: Run, out: Path) -> dict[str, Any] | None:
 
 def execute(spec: Run, out: str) -> Run:
     """Worker entry point: train and write one run."""
-    write_atomically(spec.path(Path(out)), spec.train())
+    write_atomically(spec.path(Path(out)), spec.train(Path(out)))
     return spec
 
 

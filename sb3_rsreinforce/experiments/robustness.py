@@ -1,0 +1,239 @@
+"""
+Benchmark 2b: robustness to model perturbation (the claim of Noorani, Mavridis & Baras, arXiv 2212.09010).
+
+Every run trains one arm on the nominal env with the RL Zoo, as a user would (``rsreinforce-zoo train``, the shipped
+``rsreinforce.yml`` or rl_zoo3's own tuned ``ppo.yml``, one fixed budget per env), then evaluates the final model
+with ``rsreinforce-zoo risk-eval``'s loader (VecNormalize statistics included) on two one-parameter sweeps of the
+env's physics: ``EVAL_EPISODES`` episodes per cell with sampled actions (the policy that was trained), and
+deterministic actions at the nominal cell.
+
+Arms: ``rsreinforce`` at each of ``BETAS`` (risk-averse, and 0), ``reinforce_value`` (beta 0 with a value baseline)
+and ``ppo`` (SB3's PPO with rl_zoo3's hyperparameters: the risk-neutral reference a user would pick).
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ENVS = ("CartPole-v1", "Acrobot-v1")
+TIMESTEPS = {"CartPole-v1": 100_000, "Acrobot-v1": 500_000}
+"""The zoo's RSReinforce budgets (rl_zoo3 gives PPO the same on CartPole and 1e6 on Acrobot: here 5e5 too)."""
+NOMINAL: dict[str, dict[str, float]] = {
+    "CartPole-v1": {"length": 0.5, "force_mag": 10.0},
+    "Acrobot-v1": {"LINK_LENGTH_1": 1.0, "LINK_MASS_1": 1.0},
+}
+"""Per env, the two swept parameters and their nominal values."""
+MULTIPLES = (0.25, 0.5, 1.0, 2.0, 3.0)
+"""Each parameter is set to these multiples of its nominal value, one at a time."""
+BETAS = (-0.01, -0.1, 0.0)
+ARMS = ("rsreinforce", "reinforce_value", "ppo")
+EVAL_EPISODES = 30
+EVAL_ENVS = 10
+"""Test envs stepped together (SB3's evaluate_policy takes EVAL_EPISODES / EVAL_ENVS episodes from each)."""
+CVAR_ALPHA = 0.1
+
+
+@dataclass(frozen=True)
+class RobustRun:
+    """One arm, trained on one env with one seed, then evaluated on the env's perturbation grid."""
+
+    env: str
+    arm: str
+    beta: float
+    seed: int
+    timesteps: int
+
+    @property
+    def name(self) -> str:
+        beta = f"__beta{self.beta:+g}" if self.arm == "rsreinforce" else ""
+        return f"{self.arm}{beta}__seed{self.seed}"
+
+    @property
+    def label(self) -> str:
+        """The arm as the summary names it, e.g. ``rsreinforce (beta = -0.1)``."""
+        return f"rsreinforce (beta = {self.beta:g})" if self.arm == "rsreinforce" else self.arm
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / self.env / f"{self.name}.json"
+
+    def zoo_algo(self) -> str:
+        return "ppo" if self.arm == "ppo" else "rsreinforce"
+
+    def zoo_hyperparams(self) -> list[str]:
+        """``-params`` of ``rsreinforce-zoo train``: the arm's changes to the shipped config (none for PPO)."""
+        if self.arm == "ppo":
+            return []
+        if self.arm == "reinforce_value":
+            return ["beta:0.0", "baseline:'value'"]
+        return [f"beta:{self.beta!r}"]
+
+    def train(self, out: Path) -> dict[str, Any]:
+        return train_and_evaluate(self, out / "zoo")
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        cells = record.get("cells", [])
+        expected = len(NOMINAL[self.env]) * len(MULTIPLES) + 1
+        return len(cells) == expected and all(len(cell["returns"]) == EVAL_EPISODES for cell in cells)
+
+
+def settings(env: str) -> list[dict[str, float]]:
+    """The nominal setting, then one per value of each swept parameter."""
+    return [{}] + [{name: multiple * value} for name, value in NOMINAL[env].items() for multiple in MULTIPLES]
+
+
+def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
+    from sb3_rsreinforce.common.evaluation import evaluate_risk
+    from sb3_rsreinforce.risk_eval import load
+    from sb3_rsreinforce.zoo import register
+
+    register()  # rl_zoo3's ALGOS learns "rsreinforce" (the loader looks the algo up there)
+    folder = logs / run.env / run.name
+    command = [
+        sys.executable, "-m", "sb3_rsreinforce.zoo", "train", "--algo", run.zoo_algo(), "--env", run.env,
+        "--seed", str(run.seed), "-f", str(folder), "--n-timesteps", str(run.timesteps), "--eval-freq", "-1",
+        "--num-threads", "1", "--verbose", "0",
+    ]  # fmt: skip
+    if run.zoo_hyperparams():
+        command += ["-params", *run.zoo_hyperparams()]
+    start = time.perf_counter()
+    subprocess.run(command, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.DEVNULL)
+    trained = time.perf_counter()
+    cells = []
+    for setting in settings(run.env):
+        model, env = load(run.zoo_algo(), run.env, str(folder), 0, setting, seed=1000 + run.seed, n_envs=EVAL_ENVS)
+        report = evaluate_risk(model, env, EVAL_EPISODES, deterministic=False, betas=(), seed=1000 + run.seed)
+        env.close()
+        cells.append({"setting": setting, "returns": list(report.returns)})
+    model, env = load(run.zoo_algo(), run.env, str(folder), 0, {}, seed=2000 + run.seed, n_envs=EVAL_ENVS)
+    deterministic = evaluate_risk(model, env, EVAL_EPISODES, deterministic=True, betas=(), seed=2000 + run.seed)
+    env.close()
+    return {
+        "spec": asdict(run),
+        "train_seconds": round(trained - start, 1),
+        "eval_seconds": round(time.perf_counter() - trained, 1),
+        "cells": cells,
+        "deterministic_nominal": list(deterministic.returns),
+    }
+
+
+def build_runs(
+    envs: Sequence[str], arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int | None = None
+) -> list[RobustRun]:
+    """Every run: per env, arm (``rsreinforce`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``)."""
+    runs = []
+    for env in envs:
+        steps = TIMESTEPS[env] if timesteps is None else timesteps
+        for arm in arms:
+            for beta in betas if arm == "rsreinforce" else [0.0]:
+                runs += [RobustRun(env, arm, float(beta), seed, steps) for seed in range(seeds)]
+    return runs
+
+
+def run_metrics(record: dict[str, Any]) -> dict[str, Any]:
+    """One run's numbers: nominal means (sampled and deterministic), the grid's mean, worst cell and pooled CVaR."""
+    from sb3_rsreinforce.common.risk import cvar
+
+    cells = record["cells"]
+    means = [float(np.mean(cell["returns"])) for cell in cells[1:]]  # the grid: the two sweeps
+    pooled = np.concatenate([cell["returns"] for cell in cells[1:]])
+    return {
+        "nominal": float(np.mean(cells[0]["returns"])),
+        "nominal_deterministic": float(np.mean(record["deterministic_nominal"])),
+        "grid_mean": float(np.mean(means)),
+        "worst_cell": float(np.min(means)),
+        "grid_cvar": float(cvar(pooled, CVAR_ALPHA)),
+        "cell_means": means,
+    }
+
+
+METRICS = ("nominal", "nominal_deterministic", "grid_mean", "worst_cell", "grid_cvar")
+
+
+def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per env and arm: IQM over seeds with a 95% bootstrap interval of each metric, and the cells' IQMs."""
+    from sb3_rsreinforce.experiments.statistics import iqm, iqm_with_interval
+
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for record in records:
+        run = RobustRun(**record["spec"])
+        groups.setdefault((run.env, run.label), []).append(run_metrics(record))
+    summary: dict[str, Any] = {}
+    for (env, label), runs in sorted(groups.items()):
+        summary.setdefault(env, {})[label] = {
+            "seeds": len(runs),
+            **{metric: iqm_with_interval([r[metric] for r in runs]) for metric in METRICS},
+            "cells": [float(v) for v in iqm(np.array([r["cell_means"] for r in runs]), axis=0)],
+        }
+    return summary
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    def cell(metric: dict[str, float]) -> str:
+        return f"{metric['iqm']:.1f} [{metric['ci_low']:.1f}, {metric['ci_high']:.1f}]"
+
+    lines = [
+        "IQM over seeds [95% bootstrap interval over seeds]. Nominal: the training env, sampled actions (and",
+        f"deterministic). Grid: the two one-parameter sweeps, {EVAL_EPISODES} episodes per cell with sampled actions;",
+        f"its mean over cells, its worst cell, and the CVaR_{CVAR_ALPHA:g} of all its episodes pooled.",
+    ]
+    for env, arms in summary.items():
+        sweeps = ", ".join(f"{name} (nominal {value:g})" for name, value in NOMINAL[env].items())
+        sweeps += f" at {', '.join(f'{m:g}' for m in MULTIPLES)} x nominal"
+        lines += [
+            "",
+            f"**{env}** ({sweeps})",
+            "",
+            "| arm | seeds | nominal | nominal, deterministic | grid mean | worst cell | grid CVaR_0.1 |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for label, row in arms.items():
+            metrics = " | ".join(cell(row[metric]) for metric in METRICS)
+            lines.append(f"| {label} | {row['seeds']} | {metrics} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_heatmaps(summary: dict[str, Any], env: str, path: Path) -> None:
+    """One heatmap per arm (rows: the swept parameters, columns: multiples of nominal), one colour scale for all."""
+    from matplotlib.figure import Figure
+
+    arms = summary[env]
+    names = list(NOMINAL[env])
+    grids = {label: np.array(row["cells"]).reshape(len(names), len(MULTIPLES)) for label, row in arms.items()}
+    low, high = min(g.min() for g in grids.values()), max(g.max() for g in grids.values())
+    figure = Figure(figsize=(3.6 * len(grids) + 1.5, 2.9), layout="constrained")
+    axes = figure.subplots(1, len(grids), squeeze=False, sharey=True)[0]
+    image = None
+    for axis, (label, grid) in zip(axes, grids.items(), strict=True):
+        image = axis.imshow(grid, vmin=low, vmax=high, cmap="viridis", aspect="auto")
+        for (i, j), value in np.ndenumerate(grid):
+            colour = "white" if value < (low + high) / 2 else "black"
+            axis.text(j, i, f"{value:.0f}", ha="center", va="center", fontsize=8, color=colour)
+        seeds = arms[label]["seeds"]
+        axis.set_title(f"{label}, {seeds} seed{'s' if seeds != 1 else ''}", fontsize=9)
+        axis.set_xticks(range(len(MULTIPLES)), [f"{m:g}" for m in MULTIPLES])
+        axis.set_xlabel("multiple of the nominal value")
+    axes[0].set_yticks(range(len(names)), names)
+    assert image is not None
+    figure.colorbar(image, ax=list(axes), label=f"mean return\n(IQM over seeds, {EVAL_EPISODES} episodes per cell)")
+    figure.suptitle(f"{env}: return under perturbed physics, trained on the nominal env (sampled actions)")
+    figure.savefig(path, dpi=110)
+
+
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.json``, ``summary.md`` and one ``heatmap_<env>.png`` per env in ``out``."""
+    summary = summarize(records)
+    out.mkdir(parents=True, exist_ok=True)
+    sweeps = {"nominal": NOMINAL, "multiples": MULTIPLES}
+    (out / "summary.json").write_text(json.dumps({"sweeps": sweeps, "summary": summary}, indent=2))
+    (out / "summary.md").write_text(summary_markdown(summary))
+    for env in summary:
+        plot_heatmaps(summary, env, out / f"heatmap_{env}.png")
+    return summary
