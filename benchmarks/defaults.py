@@ -49,6 +49,14 @@ SETTINGS: dict[str, dict[str, Any]] = {
 }
 
 
+DESCRIPTIONS = {
+    "identity": "identity: `IdentityEnv(4)`, 12k steps (10x SB3's)",
+    "identity_box": "identity_box: `IdentityEnvBox(eps=0.5)`, 20k steps (10x SB3's)",
+    "cartpole": "CartPole-v1, zoo settings, 1e5 steps",
+    "acrobot": "Acrobot-v1, zoo settings, 5e5 steps",
+}
+
+
 def make_env(name: str) -> Any:
     import gymnasium as gym
     from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
@@ -117,16 +125,20 @@ def main() -> None:
     specs = [DefaultsRun(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
     run_all(specs, args.out, args.workers)
     results = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
-    print(f"Deterministic evaluation, 10 episodes; median over seeds {args.seeds} [per seed]")
-    print("")
-    print("| setting | " + " | ".join(args.arms) + " |")
-    print("| --- |" + " --- |" * len(args.arms))
+    lines = [
+        f"Deterministic evaluation over 10 episodes of the final model; median over seeds {args.seeds} [per seed].",
+        "",
+        "| setting | " + " | ".join(f"{arm} (`baseline={BASELINES[arm]!r}`)" for arm in args.arms) + " |",
+        "| --- |" + " --- |" * len(args.arms),
+    ]
     for setting in args.settings:
         cells = []
         for arm in args.arms:
             means = [r["mean"] for r in results if r["setting"] == setting and r["arm"] == arm]
             cells.append(f"{np.median(means):.1f} [{', '.join(f'{m:.1f}' for m in means)}]")
-        print(f"| {setting} | " + " | ".join(cells) + " |")
+        lines.append(f"| {DESCRIPTIONS[setting]} | " + " | ".join(cells) + " |")
+    print("\n".join(lines))
+    (args.out / "summary.md").write_text("\n".join(lines) + "\n")
     if args.json:
         with open(args.json, "w") as file:
             json.dump(results, file, indent=2)

@@ -11,7 +11,7 @@ extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphin
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 # results/ holds the reproduction's own outputs (summary.md is a generated table, linked from the guide).
-exclude_patterns = ["_build", "results/*.md", "results/*/*.md"]
+exclude_patterns = ["_build", "results/*.md", "results/*/*.md", "results/*/*/*.md"]
 
 myst_enable_extensions = ["colon_fence", "dollarmath"]
 myst_heading_anchors = 3  # "[text](page.md#a-heading)" links, checked by the build

@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
-# The estimator-defaults study of issue 12, section 3 (partial: the SlipperyGridEnv benchmark is still to come).
-# Writes docs/results/defaults/*.json; the tables are what the commands print (docs/guide/defaults.md).
+# The estimator-defaults study of issue 12, section 3 (docs/guide/defaults.md): raw, centred and value-baseline
+# weights on SB3's identity envs (10x SB3's budgets) and on CartPole-v1 / Acrobot-v1 at the zoo budgets, seeds 3-7.
+# Every run's record is kept in docs/results/defaults/runs/ (a rerun resumes); summary.md is the printed table.
 set -euo pipefail
-out=docs/results/defaults
-mkdir -p "$out"
-python benchmarks/defaults.py --settings identity identity_box --seeds 3 4 5 --workers 2 --json "$out/identity.json"  # 40 s
-python benchmarks/defaults.py --settings cartpole acrobot --seeds 3 4 5 --workers 2 --json "$out/zoo.json"            # ~10 min
+python benchmarks/defaults.py --settings identity identity_box cartpole acrobot --seeds 3 4 5 6 7 --workers 2 \
+    --out docs/results/defaults  # about 40 minutes on 2 cores, most of it Acrobot

@@ -235,7 +235,9 @@ def test_observation_spaces_the_policy_must_read(kind, policy):
     # The reward is 1 for the action equal to a cue shown in the observation: only a policy that reads it wins.
     kwargs = {"features_extractor_kwargs": {"features_dim": 16}} if kind == "image" else {}
     env = make_vec_env(CueEnv, n_envs=2, seed=0, env_kwargs={"kind": kind})
-    model = RSReinforce(policy, env, beta=-1.0, n_episodes=10, seed=0, policy_kwargs=kwargs)
+    # The paper's raw weights: every wrong answer is pushed down too. Centred weights (the default) give a wrong
+    # answer (return 0) the weight 0, and the CNN settles on one action before it reads the cue (docs: Defaults).
+    model = RSReinforce(policy, env, beta=-1.0, n_episodes=10, seed=0, policy_kwargs=kwargs, baseline=None)
     model.learn(3000 if kind == "dict" else 2000)
     rewards = [info["r"] for info in model.ep_info_buffer]
     assert np.mean(rewards[-50:]) > 0.9

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from sb3_rsreinforce import RSReinforce
 from sb3_rsreinforce.experiments import cli, paper, runner, statistics
 
 TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce"]
@@ -127,6 +128,11 @@ def test_arm_configurations_come_from_the_paper_configs():
     assert paper.arm_kwargs(paper.RunSpec("Acrobot", "sweep", -1.0, "step", 0, 20))["rescale_weights"] is True
     assert paper.arm_kwargs(paper.RunSpec("Acrobot", "sweep", 0.001, "step", 0, 20))["rescale_weights"] is True
     assert paper.arm_kwargs(paper.RunSpec("Acrobot", "rs", 0.01, "step", 0, 20))["rescale_weights"] is False
+    for arm in ("rs", "reinforce", "sweep"):  # the paper's raw weights, whatever the library's default
+        assert (
+            RSReinforce(env="CartPole-v1", **paper.arm_kwargs(paper.RunSpec("CartPole", arm, -0.01, "step", 0, 20))).baseline
+            is None
+        )
     args = cli.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
     betas = {(spec.arm, spec.beta) for spec in paper.build_specs(args)}
     assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10

@@ -18,7 +18,9 @@ from sb3_rsreinforce import RSReinforce
 from tests.hand import reward_to_go_by_hand
 
 
-def reference_updates(policy, env: gym.Env, first_obs, beta: float, gamma: float, n_episodes: int, updates: int):
+def reference_updates(
+    policy, env: gym.Env, first_obs, beta: float, gamma: float, n_episodes: int, updates: int, centred: bool
+):
     obs = first_obs
     for _ in range(updates):
         observations, actions, episodes = [], [], []
@@ -36,7 +38,8 @@ def reference_updates(policy, env: gym.Env, first_obs, beta: float, gamma: float
             episodes.append(rewards)
         weights = []
         for rewards in episodes:
-            weights += [beta * math.exp(beta * r) for r in reward_to_go_by_hand(rewards, gamma)]
+            to_go = reward_to_go_by_hand(rewards, gamma)
+            weights += [beta * math.expm1(beta * r) if centred else beta * math.exp(beta * r) for r in to_go]
         log_prob = policy.get_distribution(th.as_tensor(np.array(observations))).log_prob(th.as_tensor(actions))
         loss = -(th.as_tensor(weights, dtype=th.float32) * log_prob).mean()
         policy.optimizer.zero_grad()
@@ -45,9 +48,10 @@ def reference_updates(policy, env: gym.Env, first_obs, beta: float, gamma: float
     return policy
 
 
-@pytest.mark.parametrize("beta", [-0.05, 0.02])
-def test_learned_parameters_match_the_reference_implementation(beta):
-    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=beta, gamma=0.97, n_episodes=4, seed=3, device="cpu")
+@pytest.mark.parametrize(("beta", "options"), [(-0.05, {}), (0.02, {"baseline": None})])
+def test_learned_parameters_match_the_reference_implementation(beta, options):
+    """The default (centred weights, ``beta * expm1(beta * R_t)``) and the paper's raw weights."""
+    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=beta, gamma=0.97, n_episodes=4, seed=3, device="cpu", **options)
     reference_policy = copy.deepcopy(model.policy)  # same initial weights and optimizer state
     torch_state = th.get_rng_state()
     reference_env = gym.make("CartPole-v1")
@@ -58,7 +62,7 @@ def test_learned_parameters_match_the_reference_implementation(beta):
 
     initial = copy.deepcopy(reference_policy.state_dict())
     th.set_rng_state(torch_state)
-    reference_updates(reference_policy, reference_env, first_obs, beta, 0.97, n_episodes=4, updates=3)
+    reference_updates(reference_policy, reference_env, first_obs, beta, 0.97, n_episodes=4, updates=3, centred=not options)
     for learned, expected in zip(model.policy.state_dict().values(), reference_policy.state_dict().values(), strict=True):
         np.testing.assert_allclose(learned.numpy(), expected.numpy(), rtol=1e-5, atol=1e-6)
     # ...and learning happened: the action head moved.

@@ -47,8 +47,8 @@ class BatchRecorder(BaseCallback):
         self.batches.append(
             {"rewards": batch.rewards, "lengths": batch.episode_lengths, "returns": batch.returns, "weights": batch.weights}
         )
-        # The loss train() must compute from this batch, with the weights computed here by hand.
-        hand_weights = th.as_tensor(self.beta * np.exp(self.beta * batch.returns), dtype=th.float32)
+        # The loss train() must compute from this batch, with the (default: centred) weights computed here by hand.
+        hand_weights = th.as_tensor(self.beta * np.expm1(self.beta * batch.returns), dtype=th.float32)
         if self.beta == 0:
             hand_weights = th.as_tensor(batch.returns, dtype=th.float32)
         with th.no_grad():
@@ -57,7 +57,7 @@ class BatchRecorder(BaseCallback):
 
 
 @pytest.mark.parametrize("beta", [-0.5, 0.0, 0.3])
-def test_weights_used_for_the_update_are_the_exponential_transform(beta):
+def test_weights_used_for_the_update_are_the_centred_exponential_transform(beta):
     rewards, gamma = (1.0, 2.0, 3.0), 0.9
     model = RSReinforce("MlpPolicy", KnownRewardEnv(rewards), beta=beta, gamma=gamma, n_episodes=4, seed=0)
     recorder = BatchRecorder(beta)
@@ -65,7 +65,7 @@ def test_weights_used_for_the_update_are_the_exponential_transform(beta):
 
     returns = reward_to_go_by_hand(rewards, gamma)  # [5.23, 4.7, 3.0]
     assert returns == pytest.approx([5.23, 4.7, 3.0])
-    expected_weights = returns if beta == 0 else [beta * np.exp(beta * r) for r in returns]
+    expected_weights = returns if beta == 0 else [beta * np.expm1(beta * r) for r in returns]  # beta * exp(beta R) - beta
     assert len(recorder.batches) == 5
     for batch in recorder.batches:
         np.testing.assert_array_equal(batch["lengths"], [3, 3, 3, 3])

@@ -16,6 +16,7 @@ from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
 from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = sorted([ROOT / "zoo_configs" / "rsreinforce.yml", *(ROOT / "zoo_configs" / "paper").glob("*.yml")])
@@ -172,7 +173,7 @@ def test_every_yaml_entry_builds_a_model_through_the_zoo(config, env_id, tmp_pat
     model = built["model"]
     entry = yaml.safe_load(config.read_text())[env_id]
     assert isinstance(model, RSReinforce) and model.beta == entry["beta"]
-    assert model.baseline == entry.get("baseline") and model.n_episodes == entry["n_episodes"]
+    assert model.baseline == check_baseline(entry.get("baseline", "beta")) and model.n_episodes == entry["n_episodes"]
     assert isinstance(model.learning_rate, ConstantSchedule | float) or callable(model.learning_rate)
     assert model._vec_normalize_env is None or not model._vec_normalize_env.norm_reward
 

@@ -108,11 +108,13 @@ def estimator_weights(beta: float, gamma: float, **options: Any) -> np.ndarray:
     The per-step weights that :func:`sb3_rsreinforce.common.maths.step_weights` (the algorithm's own code) gives
     every trajectory, times ``gamma^t`` when ``gamma_t_weighting=True``: shape (K, HORIZON).
 
-    :param options: ``estimator``, ``baseline``, ``gamma_t_weighting``, ...: the fields of ``WeightOptions``
+    :param options: ``estimator``, ``baseline``, ``gamma_t_weighting``, ...: the fields of ``WeightOptions``; the
+        baseline is ``None`` (the paper's raw weights, the estimators' own) unless given
     """
     rewards = trajectories().rewards
     lengths = np.full(len(rewards), HORIZON)
-    result = step_weights(rewards.reshape(-1), lengths, gamma=gamma, beta=beta, options=WeightOptions(**options))
+    weight_options = WeightOptions(**{"baseline": None, **options})
+    result = step_weights(rewards.reshape(-1), lengths, gamma=gamma, beta=beta, options=weight_options)
     return (result.weights * result.gamma_t_factors).reshape(-1, HORIZON)
 
 

@@ -27,7 +27,7 @@ class WeightOptions:
     """
 
     estimator: str = "reward_to_go"
-    baseline: str | float | None = None
+    baseline: str | float | None = "beta"
     gamma_t_weighting: bool = False
     loss_normalization: str = "step"
     rescale_weights: bool = False

@@ -164,6 +164,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "mean": iqm_with_interval([float(np.mean(r["returns"])) for r in group]),
             "cvar": iqm_with_interval([r["cvar"] for r in group]),
             "hazard_rate": iqm_with_interval([r["hazard_rate"] for r in group]),
+            "p_up_at_start": float(np.median([r["start_probabilities"][0] for r in group])),
             "seconds": float(sum(r["seconds"] for r in group)),
         }
     return summary
@@ -177,17 +178,19 @@ def summary_markdown(summary: dict[str, Any], switch: float) -> str:
         f"DP switch: the optimal route is short above beta = {switch:.4f} and safe below.",
         "IQM over seeds [95% bootstrap interval]. Regret: the DP optimum's certainty equivalent minus the trained",
         f"policy's, exact, at the run's beta. Mean, CVaR_{CVAR_ALPHA:g} and hazard rate: {EVAL_EPISODES} episodes with"
-        " sampled actions.",
+        " sampled actions. P(up) at the start: the trained policy's probability of the safe route's first move",
+        "(median over seeds).",
         "",
         "| arm | beta | DP route | learned routes (short/safe/other) | matches DP | regret (CE) | mean | CVaR_0.1 |"
-        " hazard rate |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        " hazard rate | P(up) at the start |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in summary.values():
         routes = "/".join(str(row["routes"][name]) for name in ("short", "safe", "other"))
         lines.append(
             f"| {row['arm']} | {row['beta']:g} | {row['dp_route']} | {routes} | {row['matches_dp']}/{row['seeds']} |"
             f" {cell(row['regret'])} | {cell(row['mean'])} | {cell(row['cvar'])} | {cell(row['hazard_rate'], 3)} |"
+            f" {row['p_up_at_start']:.3f} |"
         )
     return "\n".join(lines) + "\n"
 

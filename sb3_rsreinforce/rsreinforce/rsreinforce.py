@@ -69,9 +69,10 @@ class RSReinforce(OnPolicyAlgorithm):
     Paper: Noorani & Baras, "Risk-sensitive REINFORCE: A Monte Carlo Policy Gradient Algorithm for Exponential
     Performance Criteria", IEEE CDC 2021, https://arxiv.org/abs/2107.09598
 
-    Each update uses ``n_episodes`` complete episodes collected under the current policy. By default every step
-    ``t`` is weighted by ``w_t = beta * exp(beta * R_t)``, ``R_t`` the discounted reward-to-go of its episode
-    (Theorem 1, Eq. 11), and the loss is ``-mean_t(w_t * log pi(a_t | s_t))`` over all steps of the batch.
+    Each update uses ``n_episodes`` complete episodes collected under the current policy. Every step ``t`` is
+    weighted by ``w_t = beta * exp(beta * R_t)``, ``R_t`` the discounted reward-to-go of its episode (Theorem 1,
+    Eq. 11); by default the constant ``beta`` is subtracted (centred weights, an unbiased baseline), and the loss is
+    ``-mean_t((w_t - beta) * log pi(a_t | s_t))`` over all steps of the batch. ``baseline=None`` is the paper's update.
     ``beta < 0`` is risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` risk-neutral REINFORCE (``w_t = R_t``).
     In general the loss is ``-sum_t c_t * d_t * (w_t - b(s_t)) * log pi(a_t | s_t)``, with the estimator, the
     baseline ``b``, the discount ``d_t`` and the normalisation ``c_t`` chosen by the parameters below.
@@ -95,11 +96,13 @@ class RSReinforce(OnPolicyAlgorithm):
     :param estimator: ``"reward_to_go"`` (default, the paper's Eq. 11: ``w_t = beta * exp(beta * R_t)``) or
         ``"episode"`` (Eq. 15: every step weighted by ``beta * exp(beta * R(tau))``, ``R(tau)`` the discounted return
         from t = 0; the unbiased gradient of ``J_beta``)
-    :param baseline: ``None`` (default, no baseline), ``"value"`` (a state-value baseline: SB3's value head, fitted
-        by MSE to the weights ``w_t`` and subtracted from them; a separate network through ``net_arch``) or a float
-        (a constant subtracted from every ``w_t``: ``beta=0.0, baseline=100.0`` is REINFORCE with the constant
-        baseline ``-1/beta`` of ``beta = -0.01``). With ``rescale_weights`` both are taken in the rescaled weights'
-        units.
+    :param baseline: ``"beta"`` (default: the constant ``beta``, so the weights are centred,
+        ``w_t - beta = beta * expm1(beta * R_t)``; unbiased, and ``(w_t - beta) / beta^2 -> R_t`` as ``beta -> 0``),
+        ``None`` (no baseline: the paper's raw weights), ``"value"`` (a state-value baseline: SB3's value head,
+        fitted by MSE to the weights ``w_t`` and subtracted from them; a separate network through ``net_arch``) or a
+        float (a constant subtracted from every ``w_t``: ``beta=0.0, baseline=100.0`` is REINFORCE with the
+        constant baseline ``-1/beta`` of ``beta = -0.01``). With ``rescale_weights`` all of them are taken in the
+        rescaled weights' units. See "Defaults, and why" in the docs for the evidence behind the default.
     :param vf_coef: Value function coefficient for the loss calculation (with ``baseline="value"``)
     :param gamma_t_weighting: Multiply step t's term by ``gamma^t`` (Algorithm 1, line 8); off by default
     :param loss_normalization: ``"step"`` (default: the mean over all steps of the batch) or ``"episode"`` (the mean
@@ -148,7 +151,7 @@ class RSReinforce(OnPolicyAlgorithm):
         n_episodes: int = 10,
         gamma: float = 0.99,
         estimator: str = "reward_to_go",
-        baseline: str | float | None = None,
+        baseline: str | float | None = "beta",
         vf_coef: float = 0.5,
         gamma_t_weighting: bool = False,
         loss_normalization: str = "step",

@@ -7,6 +7,7 @@ CartPole-v0: &paper
   n_timesteps: !!float 4e5  # 2000 episodes of at most 200 steps
   policy: 'MlpPolicy'
   beta: -0.01
+  baseline: 'none'  # the paper's raw weights (the library's default subtracts beta)
   learning_rate: 0.01
   n_episodes: 10
   gamma: 0.99

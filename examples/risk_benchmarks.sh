@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The risk benchmarks of docs/guide/risk_benchmarks.md ("What risk sensitivity buys"), on 2 cores.
+# Every run's record is kept under docs/results/risk/<benchmark>/runs/ (committed), so rerunning a command resumes
+# where it stopped (also in a fresh clone) and then rewrites that benchmark's summary.md, summary.json and figures.
+set -euo pipefail
+out=docs/results/risk
+run() { python -m sb3_rsreinforce.experiments "$@" --workers 2; }
+
+# 2a. The risky path against the exact DP: 3 weight arms x 7 betas x 10 seeds (about 25 minutes).
+run risky-path --seeds 10 --out "$out/risky_path"
+
+# 2b. Robustness to perturbed physics: rsreinforce at beta -0.01, -0.1 and 0 (the library's defaults), REINFORCE
+# with a value baseline, rl_zoo3's PPO; 10 seeds each, 11 evaluation cells of 30 episodes per model.
+# CartPole-v1 (1e5 steps per run): about 40 minutes; Acrobot-v1 (5e5 steps per run): about 3 hours.
+run robustness --env CartPole-v1 --seeds 10 --out "$out/robustness"
+run robustness --env CartPole-v1 Acrobot-v1 --seeds 10 --out "$out/robustness"
+
+# 2c. Algorithm 1 as written: one episode per update, the authors' Adam eps (1e-8), and SB3's (1e-5) beside it.
+run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-8 \
+    --arms rs reinforce reinforce_const reinforce_value --out "$out/one_episode"
+run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-5 \
+    --arms rs reinforce --out "$out/one_episode"
+run reproduce --env Acrobot --seeds 10 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-8 \
+    --arms rs reinforce reinforce_const reinforce_value --out "$out/one_episode"
