@@ -30,10 +30,12 @@ BETAS = (-1.0, -0.1, -0.01, 0.01, 0.1, 1.0)
 GAMMA = 0.9
 BATCH = 10
 ESTIMATORS = {
-    "reward_to_go (paper, Eq. 11; default)": {"estimator": "reward_to_go"},
+    "reward_to_go (paper, Eq. 11)": {"estimator": "reward_to_go"},
+    "reward_to_go, centred (baseline beta; default)": {"estimator": "reward_to_go", "baseline": "beta"},
     "reward_to_go, gamma_t_weighting (Algorithm 1)": {"estimator": "reward_to_go", "gamma_t_weighting": True},
     "reward_to_go, value baseline": {"estimator": "reward_to_go", "value_baseline": True},
     "episode (Eq. 15, unbiased)": {"estimator": "episode"},
+    "episode, centred": {"estimator": "episode", "baseline": "beta"},
     "episode, value baseline": {"estimator": "episode", "value_baseline": True},
 }
 

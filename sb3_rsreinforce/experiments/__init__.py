@@ -20,14 +20,19 @@ Arms (the paper's protocol, from ``zoo_configs/paper/*.yml``: 16 ReLU units, pla
   overflow).
 
 ``CartPole`` is CartPole-v1 capped at 200 steps (the paper's CartPole-v0), ``Acrobot`` is ``Acrobot-v1``. Training
-stops after exactly ``--episodes`` episodes (a multiple of 10). Each finished run is written atomically to
-``OUT/runs/<env>/<run>.json``; rerunning into the same ``OUT`` skips finished runs and redoes partial or corrupt
-ones. Then ``OUT`` gets ``results.csv``, ``learning_curves.png``, ``beta_sweep.png`` (when the sweep ran),
+stops after exactly ``--episodes`` episodes (a multiple of ``--episodes-per-update``, 10 by default; 1 is
+Algorithm 1 as written, and ``--adam-eps 1e-8`` the authors' optimizer setting). Each finished run is written
+atomically to ``OUT/runs/<env>/<run>.json``; rerunning into the same ``OUT`` skips finished runs and redoes partial
+or corrupt ones. Then ``OUT`` gets ``results.csv``, ``learning_curves.png``, ``beta_sweep.png`` (when the sweep ran),
 ``summary.json`` and ``summary.md``.
 
+The same runner runs the risk benchmarks: ``risky-path`` (:mod:`~sb3_rsreinforce.experiments.risky_path`) and
+``robustness`` (:mod:`~sb3_rsreinforce.experiments.robustness`, which needs the ``zoo`` extra too).
+
 This is the research side of the package, split by role: ``paper`` (the protocol: envs, arms, run specs),
-``runner`` (training runs, atomic run files, resuming, workers), ``statistics`` (IQM, bootstrap intervals, episodes
-to threshold), ``report`` (``results.csv``, the summaries and the figures) and ``cli``. It needs
-``pip install "sb3-rsreinforce[experiments]"`` (SciPy, Matplotlib, PyYAML), and nothing in the core library
-imports it.
+``runner`` (training runs of any spec with the ``Run`` shape, atomic run files, resuming, workers),
+``statistics`` (IQM, bootstrap intervals, episodes to threshold), ``report`` (``results.csv``, the summaries and
+the figures), ``risky_path`` and ``robustness`` (the risk benchmarks) and ``cli``. It needs
+``pip install "sb3-rsreinforce[experiments]"`` (SciPy, Matplotlib, PyYAML), and nothing in the core library imports
+it.
 """

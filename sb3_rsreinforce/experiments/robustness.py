@@ -208,10 +208,14 @@ def plot_heatmaps(summary: dict[str, Any], env: str, path: Path) -> None:
     names = list(NOMINAL[env])
     grids = {label: np.array(row["cells"]).reshape(len(names), len(MULTIPLES)) for label, row in arms.items()}
     low, high = min(g.min() for g in grids.values()), max(g.max() for g in grids.values())
-    figure = Figure(figsize=(3.6 * len(grids) + 1.5, 2.9), layout="constrained")
-    axes = figure.subplots(1, len(grids), squeeze=False, sharey=True)[0]
+    columns = min(3, len(grids))
+    rows = -(-len(grids) // columns)
+    figure = Figure(figsize=(4.2 * columns + 1.2, 2.6 * rows + 0.6), layout="constrained")
+    axes = figure.subplots(rows, columns, squeeze=False, sharey=True).flatten()
+    for axis in axes[len(grids) :]:
+        axis.set_visible(False)  # the unused panels of the last row
     image = None
-    for axis, (label, grid) in zip(axes, grids.items(), strict=True):
+    for axis, (label, grid) in zip(axes, grids.items(), strict=False):
         image = axis.imshow(grid, vmin=low, vmax=high, cmap="viridis", aspect="auto")
         for (i, j), value in np.ndenumerate(grid):
             colour = "white" if value < (low + high) / 2 else "black"
@@ -220,9 +224,10 @@ def plot_heatmaps(summary: dict[str, Any], env: str, path: Path) -> None:
         axis.set_title(f"{label}, {seeds} seed{'s' if seeds != 1 else ''}", fontsize=9)
         axis.set_xticks(range(len(MULTIPLES)), [f"{m:g}" for m in MULTIPLES])
         axis.set_xlabel("multiple of the nominal value")
-    axes[0].set_yticks(range(len(names)), names)
+    for axis in axes[::columns]:
+        axis.set_yticks(range(len(names)), names)
     assert image is not None
-    figure.colorbar(image, ax=list(axes), label=f"mean return\n(IQM over seeds, {EVAL_EPISODES} episodes per cell)")
+    figure.colorbar(image, ax=list(axes[: len(grids)]), label=f"mean return\n(IQM over seeds, {EVAL_EPISODES} episodes per cell)")
     figure.suptitle(f"{env}: return under perturbed physics, trained on the nominal env (sampled actions)")
     figure.savefig(path, dpi=110)
 
