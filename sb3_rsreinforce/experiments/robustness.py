@@ -227,7 +227,9 @@ def plot_heatmaps(summary: dict[str, Any], env: str, path: Path) -> None:
     for axis in axes[::columns]:
         axis.set_yticks(range(len(names)), names)
     assert image is not None
-    figure.colorbar(image, ax=list(axes[: len(grids)]), label=f"mean return\n(IQM over seeds, {EVAL_EPISODES} episodes per cell)")
+    figure.colorbar(
+        image, ax=list(axes[: len(grids)]), label=f"mean return\n(IQM over seeds, {EVAL_EPISODES} episodes per cell)"
+    )
     figure.suptitle(f"{env}: return under perturbed physics, trained on the nominal env (sampled actions)")
     figure.savefig(path, dpi=110)
 
