@@ -23,7 +23,8 @@ def test_the_grid_holds_two_sweeps_of_five_multiples_around_the_nominal_cell():
     assert [s["length"] for s in grid[1:6]] == [0.125, 0.25, 0.5, 1.0, 1.5]
     assert [s["force_mag"] for s in grid[6:]] == [2.5, 5.0, 10.0, 20.0, 30.0]
     runs = robustness.build_runs(["Acrobot-v1"], ["rsreinforce", "ppo"], [-0.1, 0.0], seeds=2)
-    assert [run.name for run in runs[::2]] == ["rsreinforce__beta-0.1__seed0", "rsreinforce__beta+0__seed0", "ppo__seed0"]
+    names = ["rsreinforce__beta-0.1__seed0", "rsreinforce__beta+0__seed0", "ppo__seed0"]
+    assert [run.name for run in runs] == names + [name.replace("seed0", "seed1") for name in names]
     assert {run.timesteps for run in runs} == {robustness.TIMESTEPS["Acrobot-v1"]}
     assert runs[0].zoo_hyperparams() == ["beta:-0.1"] and runs[-1].zoo_hyperparams() == []
 

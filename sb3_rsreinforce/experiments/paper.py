@@ -100,15 +100,18 @@ def arm_kwargs(spec: RunSpec) -> dict[str, Any]:
 
 
 def build_specs(args: Any) -> list[RunSpec]:
-    """Every run of the command line's arguments: per env, arm, beta, loss normalisation and seed."""
+    """
+    Every run of the command line's arguments: per env, arm, beta, loss normalisation and seed, in seed order (all
+    groups' seed 0 first), so that an interrupted sweep has runs of every group.
+    """
     specs = []
-    for env in args.env:
-        for arm in args.arms:
-            betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm in RS_ARMS else 0.0]
-            normalizations = ["step"] if arm == "sweep" else args.loss_normalizations
-            for beta in betas:
-                for normalization in normalizations:
-                    for seed in range(args.seeds):
+    for seed in range(args.seeds):
+        for env in args.env:
+            for arm in args.arms:
+                betas = args.betas if arm == "sweep" else [PAPER_BETA[env] if arm in RS_ARMS else 0.0]
+                normalizations = ["step"] if arm == "sweep" else args.loss_normalizations
+                for beta in betas:
+                    for normalization in normalizations:
                         spec = RunSpec(
                             env, arm, float(beta), normalization, seed, args.episodes, args.episodes_per_update, args.adam_eps
                         )

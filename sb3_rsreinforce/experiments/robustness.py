@@ -127,13 +127,17 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
 def build_runs(
     envs: Sequence[str], arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int | None = None
 ) -> list[RobustRun]:
-    """Every run: per env, arm (``rsreinforce`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``)."""
+    """
+    Every run: per env, arm (``rsreinforce`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``). In
+    seed order (every arm's seed 0 first, per env), so that an interrupted sweep has runs of every arm.
+    """
     runs = []
     for env in envs:
         steps = TIMESTEPS[env] if timesteps is None else timesteps
-        for arm in arms:
-            for beta in betas if arm == "rsreinforce" else [0.0]:
-                runs += [RobustRun(env, arm, float(beta), seed, steps) for seed in range(seeds)]
+        for seed in range(seeds):
+            for arm in arms:
+                for beta in betas if arm == "rsreinforce" else [0.0]:
+                    runs.append(RobustRun(env, arm, float(beta), seed, steps))
     return runs
 
 
