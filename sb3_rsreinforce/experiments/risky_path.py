@@ -71,6 +71,12 @@ def policy_probabilities(model: Any, n_cells: int) -> np.ndarray:
 
 
 def train_and_measure(run: PathRun) -> dict[str, Any]:
+    """
+    Train one run, then measure its route, exact certainty equivalent and sampled returns.
+
+    :param run: the arm, beta, seed and budget
+    :return: the run's record (``"spec"``, the measurements, and the evaluation's returns and lengths)
+    """
     import torch as th
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
@@ -130,7 +136,11 @@ def build_runs(arms: Sequence[str], betas: Sequence[float], seeds: int, timestep
 
 
 def switch_beta(tolerance: float = 1e-4) -> float:
-    """The beta where the DP's optimal route switches from short to safe, by bisection on [-0.5, 0]."""
+    """
+    The beta where the DP's optimal route switches from short to safe, by bisection on [-0.5, 0].
+
+    :param tolerance: width of the final bracket
+    """
     from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
     grid = SlipperyGridEnv(**ENV_KWARGS)
@@ -171,6 +181,12 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def summary_markdown(summary: dict[str, Any], switch: float) -> str:
+    """
+    :param summary: :func:`summarize`'s output
+    :param switch: the DP's switching beta, for the header
+    :return: the Markdown table of ``summary.md``
+    """
+
     def cell(metric: dict[str, float], digits: int = 2) -> str:
         return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f}, {metric['ci_high']:.{digits}f}]"
 

@@ -90,6 +90,14 @@ def settings(env: str) -> list[dict[str, float]]:
 
 
 def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
+    """
+    Train one run with ``rsreinforce-zoo train`` (a subprocess, one torch thread), then evaluate its final model
+    on every setting of the env's grid.
+
+    :param run: the env, arm, beta, seed and budget
+    :param logs: the folder of the zoo's log folders (the run's own is ``logs/<env>/<run name>``)
+    :return: the run's record: ``"spec"``, the seconds spent, every cell's returns and the deterministic nominal ones
+    """
     from sb3_rsreinforce.common.evaluation import evaluate_risk
     from sb3_rsreinforce.risk_eval import load
     from sb3_rsreinforce.zoo import register
@@ -180,6 +188,8 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
+    """:return: ``summary.md``: one table per env of :func:`summarize`'s output"""
+
     def cell(metric: dict[str, float]) -> str:
         return f"{metric['iqm']:.1f} [{metric['ci_low']:.1f}, {metric['ci_high']:.1f}]"
 
