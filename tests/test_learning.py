@@ -65,10 +65,10 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
 def test_learns_cartpole():
     # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
     # seed and a third of the documented budget, on the session's one torch thread (tests/conftest.py: the thread
-    # count changes float rounding, and a learning run amplifies it; seed 2 evaluated 500.0 with one thread and
-    # 488.8 with two when this was written, seed 0 163.0 and 328.9). A random policy gets about 22. The full budget
-    # is the README's main job (examples/quickstart.py, 95k steps: 500.0); benchmarks/zoo_check.py measures more
-    # seeds.
+    # count changes float rounding, and a learning run amplifies it). With the centred default, seed 2 evaluated
+    # 337.3 when this was written (with 0.2.0's raw weights: 500.0). A random policy gets about 22. The full budget
+    # is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the defaults
+    # study (docs/guide/defaults.md) measures five seeds.
     model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")
     model.learn(30_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
     assert model.num_timesteps <= 35_000
