@@ -92,9 +92,10 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
         axis.set_ylabel(f"return ({SMOOTHING}-episode mean, 95% bootstrap band over seeds)")
         axis.grid(alpha=0.3)
     handles = [handle for axis in axes for handle in axis.get_legend_handles_labels()[0]]
-    figure.legend(handles=handles, loc="outside lower center", ncols=min(3, len(handles)), fontsize="small")
+    columns = 1 if len(envs) == 1 else min(3, len(handles))  # one panel: the long labels one per line
+    figure.legend(handles=handles, loc="outside lower center", ncols=columns, fontsize="small")
     path = out / ("beta_sweep.png" if sweep else "learning_curves.png")
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=110, bbox_inches="tight")  # nothing of the legend cut off
     return path
 
 
