@@ -60,4 +60,4 @@ def test_dict_observations_keep_their_dtypes():
     buffer.compute_returns_and_weights(gamma=0.9, beta=-0.1)
     batch = buffer.get()
     assert batch.observations["image"].dtype == th.uint8 and batch.observations["cue"].tolist() == [[2]]
-    assert batch.actions.shape == (1, 2) and float(batch.weights[0]) == pytest.approx(-0.1 * np.exp(-0.1))
+    assert batch.actions.shape == (1, 2) and float(batch.weights[0]) == pytest.approx(-0.1 * np.expm1(-0.1))  # centred
