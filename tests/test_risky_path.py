@@ -39,6 +39,12 @@ def test_a_tiny_sweep_writes_its_outputs_and_resumes(tmp_path, capsys):
     assert "2 of 2 runs already finished" in capsys.readouterr().out
 
 
+def test_a_budget_below_one_step_is_a_usage_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["risky-path", "--timesteps", "0", "--out", str(tmp_path)])
+    assert info.value.code == 2 and "--timesteps must be >= 1, got 0" in capsys.readouterr().err
+
+
 def test_the_exact_value_of_a_trained_policy_is_its_truncated_certainty_equivalent():
     env = SlipperyGridEnv(**risky_path.ENV_KWARGS)
     _, safe = grid_dp.solve(env, -0.3)

@@ -85,7 +85,8 @@ def common_checks(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         parser.error(f"--workers must be >= 1, got {args.workers}")
     if any(not math.isfinite(beta) for beta in args.betas):
         parser.error("--betas must be finite numbers")
-    if (getattr(args, "timesteps", None) or 1) < 1:
+    timesteps = getattr(args, "timesteps", None)  # None: robustness's per-env default
+    if timesteps is not None and timesteps < 1:
         parser.error(f"--timesteps must be >= 1, got {args.timesteps}")
     return args
 
@@ -130,13 +131,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; rerun the same command to go on", file=sys.stderr)
         raise SystemExit(130) from None
-    records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
     if args.command == "reproduce":
-        summary = write_outputs(args.out)
-    elif args.command == "risky-path":
-        summary = risky_path.write_outputs(records, args.out)
+        summary = write_outputs(args.out)  # reads every run under OUT itself (also runs of earlier commands)
     else:
-        summary = robustness.write_outputs(records, args.out)
+        records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
+        benchmark = risky_path if args.command == "risky-path" else robustness
+        summary = benchmark.write_outputs(records, args.out)
     print(f"{len(summary)} groups, {time.perf_counter() - start:.0f} s; wrote {args.out}/summary.md and the other outputs")
 
 

@@ -80,8 +80,7 @@ class RobustRun:
 
     def is_complete(self, record: dict[str, Any]) -> bool:
         cells = record.get("cells", [])
-        expected = len(NOMINAL[self.env]) * len(MULTIPLES) + 1
-        return len(cells) == expected and all(len(cell["returns"]) == EVAL_EPISODES for cell in cells)
+        return len(cells) == len(settings(self.env)) and all(len(cell["returns"]) == EVAL_EPISODES for cell in cells)
 
 
 def settings(env: str) -> list[dict[str, float]]:
