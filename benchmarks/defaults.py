@@ -19,6 +19,7 @@ Runs go through the experiment runner (one file per run under ``--out``; a rerun
 """
 
 import argparse
+import sys
 import json
 import time
 from dataclasses import asdict, dataclass
@@ -27,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import read_run, run_all
+from sb3_rsreinforce.experiments.runner import SweepFailed, add_runner_arguments, read_run, run_all
 
 BASELINES = {"raw": None, "centred": "beta", "value": "value"}
 """Each arm's ``baseline``: none (the paper's weights), the constant beta (``beta * expm1(beta R)``), a value net."""
@@ -118,12 +119,14 @@ def main() -> None:
     parser.add_argument("--settings", nargs="+", choices=list(SETTINGS), default=["identity", "identity_box"])
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[3, 4, 5])
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", type=Path, default=Path("runs/defaults"), help="the runner's folder (resumable)")
+    add_runner_arguments(parser, "runs/defaults")
     parser.add_argument("--json", default=None, help="write every run's result here")
     args = parser.parse_args()
     specs = [DefaultsRun(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
-    run_all(specs, args.out, args.workers)
+    try:
+        run_all(specs, args.out, args.workers, args.backend, args.ray_address)
+    except SweepFailed as error:
+        sys.exit(f"benchmarks/defaults.py: error: {error}")
     results = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
     lines = [
         f"Deterministic evaluation over 10 episodes of the final model; median over seeds {args.seeds} [per seed].",

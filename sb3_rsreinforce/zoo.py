@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from torch import nn
 
-from sb3_rsreinforce.common.extras import MissingExtraError, require_extra
+from sb3_rsreinforce.common.extras import MissingExtraError, is_installed, require_extra
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
 if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
@@ -164,6 +164,43 @@ def _one_line_errors(command: str, errors: tuple[type[Exception], ...] = BAD_INP
         raise SystemExit(2) from None
 
 
+POSTGRESQL_DRIVERS = {"postgresql": "psycopg", "postgresql+psycopg": "psycopg"}
+"""The driver module each PostgreSQL storage URL scheme loads (SQLAlchemy 2.1 and later: plain is psycopg 3)."""
+
+
+def _check_storage_driver(storage: str | None) -> None:
+    """:raises MissingExtraError: a PostgreSQL ``--storage`` whose driver is not installed, naming the ``tune`` extra"""
+    scheme = (storage or "").partition("://")[0]
+    if scheme in POSTGRESQL_DRIVERS:
+        require_extra("tune", "sqlalchemy", POSTGRESQL_DRIVERS[scheme], feature=f"--storage {scheme}://...")
+
+
+@contextmanager
+def _one_line_storage_errors(command: str, storage: str | None) -> Iterator[None]:
+    """
+    A database ``--storage`` that cannot be used (no server on that port, a wrong password) as one line naming the
+    URL, its password hidden, and exit code 2. ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback.
+    """
+    if storage is None or "://" not in storage or not is_installed("sqlalchemy"):
+        yield
+        return
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, OperationalError
+
+    try:
+        yield
+    except OperationalError as error:
+        if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
+            raise
+        try:
+            url = make_url(storage).render_as_string(hide_password=True)
+        except ArgumentError:
+            url = "(unparsable URL)"
+        reason = (str(error.orig or error).strip().splitlines() or ["unknown error"])[0]
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: cannot use the Optuna storage {url}: {reason}\n")
+        raise SystemExit(2) from None
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]`` or ``rsreinforce-zoo risk-eval [options]``"""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -188,8 +225,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         rest = ["--algo", ALGO, *rest]
     if command == "train" and algo in (None, ALGO) and _option_value(rest, "-conf", "--conf-file") is None:
         rest += ["--conf-file", str(config_path())]
-    with _one_line_errors(command):
+    storage = _option_value(rest, "--storage")
+    with _one_line_errors(command), _one_line_storage_errors(command, storage):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
+        _check_storage_driver(storage)
         register()
         sys.argv = [f"rsreinforce-zoo {command}", *rest]
         if command == "train":

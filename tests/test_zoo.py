@@ -22,12 +22,17 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = sorted([ROOT / "zoo_configs" / "rsreinforce.yml", *(ROOT / "zoo_configs" / "paper").glob("*.yml")])
 
 
-def run_zoo(*args: str, cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
-    """The console script, run from a scratch folder (so that the installed package, not this tree, is used)."""
+def zoo_command() -> list[str]:
+    """The installed console script (run it from a scratch folder, so that the installed package is what runs)."""
     command = shutil.which("rsreinforce-zoo") or shutil.which("rsreinforce-zoo", path=str(Path(sys.executable).parent))
     assert command, "the rsreinforce-zoo console script is not installed"
+    return [command]
+
+
+def run_zoo(*args: str, cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
+    """The console script, run from a scratch folder."""
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    return subprocess.run([command, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.run([*zoo_command(), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
 
 
 @pytest.fixture(scope="module")
@@ -102,10 +107,9 @@ OPTIMIZE += ["--eval-episodes", "2", "--no-optim-plots"]
 def test_two_workers_share_one_journal_file_study(tmp_path):
     storage = tmp_path / "study.log"
     shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", str(storage), "--study-name", "s"]
-    command = shutil.which("rsreinforce-zoo") or str(Path(sys.executable).parent / "rsreinforce-zoo")
     workers = [
         subprocess.Popen(
-            [command, *shared, "-f", str(tmp_path / f"worker{i}"), "--seed", str(i)],
+            [*zoo_command(), *shared, "-f", str(tmp_path / f"worker{i}"), "--seed", str(i)],
             cwd=tmp_path,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

@@ -2,11 +2,9 @@
 
 import argparse
 import math
-import os
 import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 
 from sb3_rsreinforce.common.extras import MissingExtraError, require_extra
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS
@@ -20,7 +18,7 @@ from sb3_rsreinforce.experiments.paper import (
     build_specs,
 )
 from sb3_rsreinforce.experiments import risky_path, robustness
-from sb3_rsreinforce.experiments.runner import Run, read_run, run_all
+from sb3_rsreinforce.experiments.runner import Run, SweepFailed, add_runner_arguments, read_run, run_all
 
 EXTRA_MODULES = ("scipy", "matplotlib", "yaml", "tqdm")
 PROG = "python -m sb3_rsreinforce.experiments"
@@ -37,8 +35,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     reproduce.add_argument("--env", nargs="+", choices=sorted(ENVS), default=["CartPole"])
     reproduce.add_argument("--seeds", type=int, default=20, help="seeds per arm (and beta, and normalisation)")
     reproduce.add_argument("--episodes", type=int, default=2000, help="episodes per run, a multiple of the batch")
-    reproduce.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
-    reproduce.add_argument("--out", type=Path, default=Path("runs/paper"))
+    add_runner_arguments(reproduce, "runs/paper")
     reproduce.add_argument(
         "--arms", nargs="+", choices=ARMS, default=["rs", "reinforce", "reinforce_value", "reinforce_const"]
     )
@@ -58,8 +55,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     risky.add_argument("--arms", nargs="+", choices=risky_path.ARMS, default=list(risky_path.ARMS))
     risky.add_argument("--betas", nargs="+", type=float, default=list(risky_path.BETAS))
     risky.add_argument("--timesteps", type=int, default=risky_path.TIMESTEPS, help="training steps per run")
-    risky.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
-    risky.add_argument("--out", type=Path, default=Path("runs/risky_path"))
+    add_runner_arguments(risky, "runs/risky_path")
     robust = commands.add_parser(
         "robustness", help="benchmark 2b: models trained on nominal physics, evaluated on perturbed physics",
         description=robustness.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -69,8 +65,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     robust.add_argument("--betas", nargs="+", type=float, default=list(robustness.BETAS), help="of the rsreinforce arm")
     robust.add_argument("--seeds", type=int, default=10, help="seeds per arm (and beta)")
     robust.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the env's budget)")
-    robust.add_argument("--workers", type=int, default=max(1, (os.cpu_count() or 2)), help="processes (1: this one)")
-    robust.add_argument("--out", type=Path, default=Path("runs/robustness"))
+    add_runner_arguments(robust, "runs/robustness")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         return reproduce_checks(parser, args)
@@ -83,6 +78,8 @@ def common_checks(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         parser.error(f"--seeds must be >= 1, got {args.seeds}")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
     if any(not math.isfinite(beta) for beta in args.betas):
         parser.error("--betas must be finite numbers")
     timesteps = getattr(args, "timesteps", None)  # None: robustness's per-env default
@@ -110,11 +107,13 @@ def main(argv: Sequence[str] | None = None) -> None:
         require_extra("experiments", *EXTRA_MODULES, feature=PROG)
     except MissingExtraError as error:
         sys.exit(f"{PROG}: error: {error}")
-    if args.command == "robustness":
-        try:
+    try:
+        if args.command == "robustness":
             require_extra("zoo", "rl_zoo3", feature=f"{PROG} robustness")
-        except MissingExtraError as error:
-            sys.exit(f"{PROG}: error: {error}")
+        if args.backend == "ray":
+            require_extra("ray", "ray", feature=f"{PROG} --backend ray")
+    except MissingExtraError as error:
+        sys.exit(f"{PROG}: error: {error}")
     from sb3_rsreinforce.experiments.report import write_outputs  # SciPy and Matplotlib
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -127,10 +126,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     else:
         specs = list(robustness.build_runs(args.env, args.arms, args.betas, args.seeds, args.timesteps))
     try:
-        run_all(specs, args.out, args.workers)
+        run_all(specs, args.out, args.workers, args.backend, args.ray_address)
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; rerun the same command to go on", file=sys.stderr)
         raise SystemExit(130) from None
+    except SweepFailed as error:  # no summary from part of the runs
+        sys.exit(f"{PROG}: error: {error}")
     if args.command == "reproduce":
         summary = write_outputs(args.out)  # reads every run under OUT itself (also runs of earlier commands)
     else:

@@ -5,18 +5,20 @@ A spec is anything with the :class:`Run` shape: the paper's :class:`~sb3_rsreinf
 risky-path run, a robustness run. The runner only trains, writes, and skips what is finished.
 """
 
+import argparse
 import csv
 import json
 import os
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import closing
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_rsreinforce.experiments.backends import BACKENDS, FAULT_VARIABLE, Failure, local_outcomes, ray_outcomes
 from sb3_rsreinforce.experiments.paper import GROUP_COLUMNS, RunSpec, arm_kwargs, make_env
 
 CSV_COLUMNS = (*GROUP_COLUMNS, "seed", "episode", "return", "length", "timesteps")
@@ -108,36 +110,62 @@ def read_run(spec: Run, out: Path) -> dict[str, Any] | None:
     return record
 
 
-def execute(spec: Run, out: str) -> Run:
-    """Worker entry point: train and write one run."""
-    write_atomically(spec.path(Path(out)), spec.train(Path(out)))
-    return spec
+class SweepFailed(RuntimeError):
+    """Some runs failed; every other run's file is written. The message names each failed run and its error."""
+
+    def __init__(self, failures: Sequence[Failure], total: int) -> None:
+        self.failures = list(failures)
+        lines = [f"{len(failures)} of {total} runs failed (every other run is written; rerun to retry these):"]
+        lines += [f"  {failure.name}: {failure.error}" for failure in failures]
+        super().__init__("\n".join(lines))
 
 
-def run_all(specs: Sequence[Run], out: Path, workers: int) -> None:
-    """Train every spec that has no finished run in ``out``, in ``workers`` processes, with a progress bar."""
+def run_all(specs: Sequence[Run], out: Path, workers: int, backend: str = "local", ray_address: str | None = None) -> None:
+    """
+    Train every spec that has no finished run in ``out``, with a progress bar, and write each record as it comes.
+
+    :param specs: the runs of the sweep
+    :param out: the sweep's folder
+    :param workers: processes (``local``), or the CPUs of the Ray instance started here (``ray`` without an address)
+    :param backend: ``"local"`` or ``"ray"`` (see :mod:`~sb3_rsreinforce.experiments.backends`)
+    :param ray_address: ``None`` (start Ray here), ``"auto"`` or ``HOST:PORT`` (join a cluster); ``ray`` only
+    :raises SweepFailed: after every other run finished, if some runs failed
+    """
     from tqdm import tqdm
 
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     pending = [spec for spec in specs if read_run(spec, out) is None]
     print(f"{len(specs) - len(pending)} of {len(specs)} runs already finished in {out}; {len(pending)} to go")
     if not pending:
         return
-    with tqdm(total=len(pending), unit="run", desc="runs") as progress:
-        if workers == 1:
-            for spec in pending:
-                execute(spec, str(out))
-                progress.update()
-            return
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(execute, spec, str(out)) for spec in pending]
-            try:
-                for future in as_completed(futures):
-                    future.result()
-                    progress.update()
-            except KeyboardInterrupt:
-                for future in futures:
-                    future.cancel()
-                raise
+    fault = os.environ.get(FAULT_VARIABLE)
+    if backend == "ray":
+        outcomes = ray_outcomes(pending, out, workers, fault, ray_address)
+    else:
+        outcomes = local_outcomes(pending, out, workers, fault)
+    failures = []
+    with closing(outcomes), tqdm(total=len(pending), unit="run", desc="runs") as progress:
+        for spec, outcome in outcomes:
+            if isinstance(outcome, Failure):
+                failures.append(outcome)
+            else:
+                write_atomically(spec.path(out), outcome)
+            progress.update()
+    if failures:
+        raise SweepFailed(failures, len(pending))
+
+
+def add_runner_arguments(parser: argparse.ArgumentParser, out: str) -> None:
+    """The runner's options, for every command that sweeps: ``--workers``, ``--out``, ``--backend``, ``--ray-address``."""
+    parser.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 2), help="processes (1: this one)")
+    parser.add_argument("--out", type=Path, default=Path(out), help="the sweep's folder (rerun to resume)")
+    parser.add_argument(
+        "--backend", choices=BACKENDS, default="local", help="ray: one Ray task per run (pip install '.[ray]')"
+    )
+    parser.add_argument(
+        "--ray-address", default=None, help="with --backend ray: 'auto' or HOST:PORT joins a cluster (default: start one here)"
+    )
 
 
 def collect_rows(out: Path) -> list[dict[str, Any]]:
