@@ -82,6 +82,7 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path):
         assert worker.returncode == 0, stderr[-3000:]
     # Each worker keeps a folder per trial it ran (rl_zoo3's --optimization-log-path), named by the study's number.
     ran = [sorted(int(p.name.removeprefix("trial_")) for p in (tmp_path / f"worker{i}" / "trials").iterdir()) for i in (1, 2)]
+    print(f"trials run by worker 1: {ran[0]}, by worker 2: {ran[1]}")
     study = optuna.load_study(study_name="pg", storage=postgres)
     finished = sorted(t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
     assert [len(numbers) for numbers in ran] == [2, 2]  # both workers ran theirs
