@@ -214,3 +214,43 @@ def _flat_grad(output: th.Tensor, policy: ActorCriticPolicy) -> th.Tensor:
     parameters = list(policy.action_net.parameters())
     grads = th.autograd.grad(output, parameters, retain_graph=True, allow_unused=True)
     return th.cat([g.reshape(-1).double() for g in grads])
+
+
+def entropic_values(policy: ActorCriticPolicy, beta: float, gamma: float) -> th.Tensor:
+    """
+    The recursive entropic criterion of the policy, by exact backward induction over the horizon:
+    ``V_t(s) = (1/beta) log E[exp(beta (r + gamma V_{t+1}(s')))]`` over the action, the reward and the next state,
+    ``V_HORIZON = 0`` (the expectation at ``beta == 0``). Differentiable in the policy's parameters (value iteration
+    through autograd).
+
+    :return: (HORIZON + 1, 2) tensor [t, s]
+    """
+    log_pi = policy_log_probs(policy).double()
+    values = [th.zeros(2, dtype=th.float64)]
+    for _ in range(HORIZON):
+        later = values[0]
+        row = []
+        for s in (0, 1):
+            exponents, outcomes = [], []
+            for a, outcome, nxt in product((0, 1), (0, 1), (0, 1)):
+                p = (HIGH[s, a] if outcome else 1 - HIGH[s, a]) * (NEXT_IS_1[s, a] if nxt else 1 - NEXT_IS_1[s, a])
+                outcomes.append(REWARDS[s, a, outcome] + gamma * later[nxt])
+                exponents.append(log_pi[s, a] + float(np.log(p)))
+            y, log_p = th.stack(outcomes), th.stack(exponents)
+            row.append((log_p.exp() * y).sum() if beta == 0 else th.logsumexp(beta * y + log_p, dim=0) / beta)
+        values.insert(0, th.stack(row))
+    return th.stack(values)
+
+
+def td_errors(values: np.ndarray, gamma: float) -> np.ndarray:
+    """
+    ``r_t + gamma V_{t+1}(s_{t+1}) - V_t(s_t)`` along every trajectory (``V_HORIZON = 0``: the last step has no next).
+
+    :param values: (HORIZON + 1, 2) array [t, s], e.g. :func:`entropic_values`
+    :return: (K, HORIZON)
+    """
+    table = trajectories()
+    t = np.arange(HORIZON)
+    later = np.zeros_like(table.rewards)
+    later[:, :-1] = values[t[1:], table.states[:, 1:]]
+    return table.rewards + gamma * later - values[t, table.states]

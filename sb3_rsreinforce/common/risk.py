@@ -51,20 +51,31 @@ def logsumexp(values: np.ndarray) -> float:
     return float(np.logaddexp.reduce(np.asarray(values, dtype=np.float64).reshape(-1)))
 
 
-def certainty_equivalent(returns: np.ndarray, beta: float) -> float:
+def certainty_equivalent(returns: np.ndarray, beta: float, probabilities: np.ndarray | None = None) -> float:
     """
     ``(1/beta) * log(mean(exp(beta * R_i)))``, the sure return worth as much as the sample under the exponential
     criterion, computed with logsumexp (so any beta and returns are fine); the mean at ``beta == 0`` (its limit).
+    With ``probabilities``, the certainty equivalent of that distribution, ``(1/beta) log sum_i p_i exp(beta R_i)``
+    (one backup of the entropic criterion's recursion).
 
-    :param returns: episode returns, non-empty
+    :param returns: episode returns (or outcomes), non-empty
     :param beta: risk parameter
+    :param probabilities: the outcomes' probabilities, summing to 1 (default: equal)
     """
     returns = np.asarray(returns, dtype=np.float64).reshape(-1)
     if returns.size == 0:
         raise ValueError("certainty_equivalent needs at least one return")
+    if probabilities is None:
+        if beta == 0:
+            return float(np.mean(returns))
+        return (logsumexp(beta * returns) - math.log(returns.size)) / beta
+    weights = np.asarray(probabilities, dtype=np.float64).reshape(-1)
+    if weights.shape != returns.shape:
+        raise ValueError(f"probabilities must match returns: shapes {weights.shape} and {returns.shape}")
+    returns, weights = returns[weights > 0], weights[weights > 0]
     if beta == 0:
-        return float(np.mean(returns))
-    return (logsumexp(beta * returns) - math.log(returns.size)) / beta
+        return float(weights @ returns)
+    return logsumexp(beta * returns + np.log(weights)) / beta
 
 
 def kish_ess(log_weights: np.ndarray) -> float:

@@ -12,16 +12,14 @@ and also the exact value of a trained, stochastic policy.
 import numpy as np
 
 from sb3_rsreinforce.envs.slippery_grid import SlipperyGridEnv
+from sb3_rsreinforce.common.risk import certainty_equivalent
 
 
 def _backup(env: SlipperyGridEnv, values: np.ndarray, cell: int, action: int, beta: float) -> float:
     outcomes = env.transitions(cell, action)
     probabilities = np.array([p for p, _, _ in outcomes])
     targets = np.array([r + values[s] for _, s, r in outcomes])
-    if beta == 0:
-        return float(probabilities @ targets)
-    exponents = beta * targets + np.log(probabilities)
-    return float(np.logaddexp.reduce(exponents) / beta)
+    return certainty_equivalent(targets, beta, probabilities)
 
 
 def solve(env: SlipperyGridEnv, beta: float, tol: float = 1e-12, max_iter: int = 100_000) -> tuple[np.ndarray, np.ndarray]:

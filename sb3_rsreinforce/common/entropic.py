@@ -1,0 +1,91 @@
+"""
+The recursive entropic criterion of an actor-critic, as pure NumPy functions.
+
+In certainty-equivalent units, the value of a state under a policy is
+
+    V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]        (over the action and the next state),
+
+a contraction for gamma < 1, and for gamma = 1 on episodic tasks the certainty equivalent of the return,
+``(1/beta) log E[exp(beta R)]``. At beta = 0 it is the usual expected value. Nothing here exponentiates a return:
+only beta times a TD error (or a sum of TD errors) is exponentiated.
+
+- :func:`linex_loss`: ``(exp(beta u) - 1 - beta u) / beta^2``, ``u = y - V``. Its minimiser over V is the certainty
+  equivalent of the target y, and it tends to ``u^2 / 2`` as beta goes to 0.
+- :func:`risk_sensitive_advantage`: ``(exp(beta x) - 1) / beta`` of a TD error (or of GAE's sum of them), which
+  tends to x as beta goes to 0. Its mean over the action and the next state is 0 at the criterion's value: it is
+  an advantage.
+- :func:`tilting_weights`: ``exp(beta sum_{k<t} delta_k)``, the factor that the exact policy gradient of V(s_0)
+  puts on step t (with ``gamma^t``).
+"""
+
+import numpy as np
+
+from sb3_rsreinforce.common.maths import FLOAT32_MAX, ExponentialWeightError
+
+LOG_FLOAT32_MAX = float(np.log(FLOAT32_MAX))
+
+
+def _check_exponent(exponent: np.ndarray, beta: float, what: str) -> None:
+    """:raises ExponentialWeightError: if ``exp(exponent)`` does not fit in float32"""
+    if exponent.size and float(np.max(exponent)) > LOG_FLOAT32_MAX:
+        raise ExponentialWeightError(
+            f"beta * {what} reaches {float(np.max(exponent)):.4g} (beta = {beta:g}): exp() of it is out of float32's "
+            f"range (largest exponent {LOG_FLOAT32_MAX:.1f}). Use a smaller |beta|, or scale the rewards "
+            "(VecNormalize)."
+        )
+
+
+def risk_sensitive_advantage(advantages: np.ndarray, beta: float) -> np.ndarray:
+    """
+    ``(exp(beta x) - 1) / beta`` of TD errors or GAE advantages x, computed with ``expm1`` (x itself at beta = 0).
+
+    :param advantages: the TD errors ``r + gamma V(s') - V(s)``, or their GAE sums, any shape
+    :param beta: the risk parameter
+    :return: float64, the shape of ``advantages``
+    :raises ExponentialWeightError: if ``exp(beta x)`` overflows float32
+    """
+    x = np.asarray(advantages, dtype=np.float64)
+    if beta == 0:
+        return x.copy()
+    _check_exponent(beta * x, beta, "advantage")
+    return np.expm1(beta * x) / beta
+
+
+def linex_loss(errors: np.ndarray, beta: float) -> np.ndarray:
+    """
+    The LinEx loss ``(exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V`` (``u^2 / 2`` at beta = 0).
+
+    :param errors: ``y - V``, any shape
+    :param beta: the risk parameter
+    :return: float64, the shape of ``errors``; non-negative
+    :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32
+    """
+    u = np.asarray(errors, dtype=np.float64)
+    if beta == 0:
+        return u**2 / 2
+    _check_exponent(beta * u, beta, "critic error")
+    return (np.expm1(beta * u) - beta * u) / beta**2
+
+
+def tilting_weights(td_errors: np.ndarray, episode_starts: np.ndarray, beta: float) -> np.ndarray:
+    """
+    ``exp(beta * sum_{k<t} delta_k)``, the sum running from the step's episode start to the step before it (1 at an
+    episode's first step). With ``gamma = 1`` the sum is ``R_<t + V(s_t) - V(s_0)``.
+
+    :param td_errors: the TD errors of consecutive steps of one env, shape ``(n_steps,)``
+    :param episode_starts: 1 where a step starts an episode, shape ``(n_steps,)``
+    :param beta: the risk parameter
+    :return: float64, shape ``(n_steps,)``
+    :raises ExponentialWeightError: if a weight overflows float32
+    """
+    deltas = np.asarray(td_errors, dtype=np.float64).reshape(-1)
+    starts = np.asarray(episode_starts, dtype=bool).reshape(-1)
+    before = np.zeros_like(deltas)
+    running = 0.0
+    for t in range(len(deltas)):
+        if starts[t]:
+            running = 0.0
+        before[t] = running
+        running += deltas[t]
+    _check_exponent(beta * before, beta, "the sum of earlier TD errors")
+    return np.exp(beta * before)

@@ -1,0 +1,176 @@
+"""
+The recursive entropic criterion (sb3_rsreinforce.common.entropic): its functions against hand computations, and on
+the tiny MDP, where every trajectory is enumerated, against the exact backward induction of the criterion: the
+critic's expected update vanishes at the exact value, a tabular critic converges to it, and the actor's expected
+update is the exact gradient of V(s_0) with the tilting weight (and how far it is without).
+"""
+
+import copy
+import functools
+import math
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce.common.entropic import linex_loss, risk_sensitive_advantage, tilting_weights
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.risk import certainty_equivalent
+from tests import tiny_mdp
+from tests.tiny_mdp import HIGH, HORIZON, NEXT_IS_1, REWARDS, START, TinyMDPEnv
+
+BETAS = [-0.5, -0.1, 0.1, 0.5]
+
+
+def test_risk_sensitive_advantage_by_hand():
+    np.testing.assert_allclose(
+        risk_sensitive_advantage(np.array([1.0, -2.0, 0.0]), 0.5), [(math.e**0.5 - 1) / 0.5, (math.e**-1 - 1) / 0.5, 0.0]
+    )
+    np.testing.assert_array_equal(risk_sensitive_advantage(np.array([1.5, -3.0]), 0.0), [1.5, -3.0])
+    # It tends to the TD error as beta goes to 0, and is bounded by -1/beta on the side where exp() vanishes.
+    np.testing.assert_allclose(risk_sensitive_advantage(np.array([2.0]), 1e-9), [2.0], rtol=1e-8)
+    assert risk_sensitive_advantage(np.array([-1e6]), 0.1)[0] == pytest.approx(-10.0)
+    with pytest.raises(ExponentialWeightError, match=r"beta \* advantage reaches 100 \(beta = 0.1\)"):
+        risk_sensitive_advantage(np.array([3.0, 1000.0]), 0.1)
+
+
+def test_linex_loss_by_hand():
+    u = np.array([2.0, -1.0, 0.0])
+    np.testing.assert_allclose(linex_loss(u, 0.5), [(math.e - 1 - 1) / 0.25, (math.e**-0.5 - 1 + 0.5) / 0.25, 0.0])
+    np.testing.assert_array_equal(linex_loss(u, 0.0), [2.0, 0.5, 0.0])
+    np.testing.assert_allclose(linex_loss(u, -1e-6), u**2 / 2, rtol=1e-5)
+    # Its minimiser over a constant V is the certainty equivalent of the targets.
+    targets, beta = np.array([0.0, 1.0, 5.0]), -0.7
+    grid = np.linspace(-1, 6, 70_001)
+    best = grid[np.argmin([linex_loss(targets - v, beta).mean() for v in grid])]
+    assert best == pytest.approx(certainty_equivalent(targets, beta), abs=1e-4)
+
+
+def test_certainty_equivalent_of_a_distribution_by_hand():
+    outcomes, p = np.array([0.0, 10.0]), np.array([0.75, 0.25])
+    assert certainty_equivalent(outcomes, -0.2, p) == pytest.approx(math.log(0.75 + 0.25 * math.exp(-2)) / -0.2)
+    assert certainty_equivalent(outcomes, 0.0, p) == pytest.approx(2.5)
+    assert certainty_equivalent(np.array([1.0, 3.0]), 0.4, np.array([0.5, 0.5])) == pytest.approx(
+        certainty_equivalent(np.array([1.0, 3.0]), 0.4)
+    )
+
+
+def test_tilting_weights_by_hand():
+    deltas, starts = np.array([1.0, 2.0, -1.0, 3.0, 0.5]), np.array([1, 0, 0, 1, 0])
+    np.testing.assert_allclose(tilting_weights(deltas, starts, 0.5), np.exp(0.5 * np.array([0, 1, 3, 0, 3])))
+
+
+def exact_policy():
+    """A float64 copy of the tabular policy at its fixed point (tests/tiny_mdp.py)."""
+    model = RSReinforce("MlpPolicy", TinyMDPEnv(), seed=0, policy_kwargs={"net_arch": []})
+    return copy.deepcopy(tiny_mdp.set_policy_point(model.policy)).double()
+
+
+@functools.cache
+def policy_probabilities() -> np.ndarray:
+    with th.no_grad():
+        return tiny_mdp.policy_log_probs(exact_policy()).exp().numpy()
+
+
+def exact_values(beta: float, gamma: float) -> np.ndarray:
+    with th.no_grad():
+        return tiny_mdp.entropic_values(exact_policy(), beta, gamma).numpy()
+
+
+@pytest.mark.parametrize("beta", BETAS)
+def test_at_gamma_one_the_criterion_is_the_certainty_equivalent_of_the_return(beta):
+    values = exact_values(beta, 1.0)
+    policy, table = exact_policy(), tiny_mdp.trajectories()
+    with th.no_grad():
+        probability = tiny_mdp.trajectory_probabilities(policy, table).numpy()
+    returns = tiny_mdp.discounted_returns(table, 1.0)
+    for s0 in (0, 1):
+        starts_here = table.states[:, 0] == s0
+        p = probability[starts_here] / probability[starts_here].sum()
+        assert values[0, s0] == pytest.approx(certainty_equivalent(returns[starts_here], beta, p), abs=1e-12)
+    assert certainty_equivalent(values[0], beta, START) == pytest.approx(certainty_equivalent(returns, beta, probability))
+
+
+def one_step_outcomes(values: np.ndarray, t: int, s: int, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The targets ``r + gamma V_{t+1}(s')`` of state s at step t, with their probabilities under the policy."""
+    pi = policy_probabilities()
+    targets, probabilities = [], []
+    for a in (0, 1):
+        for outcome in (0, 1):
+            for nxt in (0, 1):
+                p_outcome = HIGH[s, a] if outcome else 1 - HIGH[s, a]
+                probabilities.append(pi[s, a] * p_outcome * (NEXT_IS_1[s, a] if nxt else 1 - NEXT_IS_1[s, a]))
+                targets.append(REWARDS[s, a, outcome] + gamma * values[t + 1, nxt])
+    return np.array(targets), np.array(probabilities)
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.9])
+@pytest.mark.parametrize("beta", BETAS)
+def test_the_critics_expected_update_vanishes_at_the_exact_value(beta, gamma):
+    values = exact_values(beta, gamma)
+    for t in range(HORIZON):
+        for s in (0, 1):
+            targets, p = one_step_outcomes(values, t, s, gamma)
+            # RSPPO's critic moves V toward V + (exp(beta delta) - 1) / beta: the mean step is 0 here, and so is the
+            # LinEx gradient (exp(beta u) - 1) / beta, u = y - V: the same quantity.
+            assert abs(p @ risk_sensitive_advantage(targets - values[t, s], beta)) < 1e-6
+            shifted = p @ risk_sensitive_advantage(targets - (values[t, s] - 0.1), beta)
+            assert shifted > 0.05  # and not elsewhere (a V that is 0.1 too low is pushed up)
+
+
+@pytest.mark.parametrize("beta", BETAS)
+def test_a_tabular_critic_trained_on_enumerated_data_converges_to_the_exact_value(beta):
+    gamma, exact = 0.9, exact_values(beta, 0.9)
+    critic = np.zeros((HORIZON + 1, 2))
+    for _ in range(300):  # semi-gradient steps toward V + A_rs, each state's exact expected update
+        for t in range(HORIZON):
+            for s in (0, 1):
+                targets, p = one_step_outcomes(critic, t, s, gamma)
+                critic[t, s] += 0.5 * p @ risk_sensitive_advantage(targets - critic[t, s], beta)
+    np.testing.assert_allclose(critic, exact, atol=1e-6)
+    assert np.abs(exact[:HORIZON] - exact_values(0.0, gamma)[:HORIZON]).max() > 0.05  # beta matters here
+
+
+def actor_comparison(beta: float, gamma: float, tilt: bool, discount: bool, gae_lambda: float) -> tuple[float, float]:
+    """(cosine, norm ratio) of the expected actor update against the exact gradient of E_{s0}[V_0(s0)]."""
+    policy = exact_policy()
+    objective = (th.as_tensor(START) * tiny_mdp.entropic_values(policy, beta, gamma)[0]).sum()
+    parameters = list(policy.action_net.parameters())
+    exact = th.cat([g.reshape(-1) for g in th.autograd.grad(objective, parameters)]).numpy()
+    with th.no_grad():
+        values = tiny_mdp.entropic_values(policy, beta, gamma).numpy()
+    deltas = tiny_mdp.td_errors(values, gamma)
+    sums = np.zeros_like(deltas)  # GAE's sum of TD errors
+    for t in reversed(range(HORIZON)):
+        sums[:, t] = deltas[:, t] + (gamma * gae_lambda * sums[:, t + 1] if t + 1 < HORIZON else 0.0)
+    weights = risk_sensitive_advantage(sums, beta)
+    if tilt:
+        starts = np.zeros_like(deltas)
+        starts[:, 0] = 1
+        weights = weights * tilting_weights(deltas.reshape(-1), starts.reshape(-1), beta).reshape(deltas.shape)
+    if discount:
+        weights = weights * gamma ** np.arange(HORIZON)
+    estimate = tiny_mdp.expected_estimate(policy, weights)
+    cosine = float(estimate @ exact / (np.linalg.norm(estimate) * np.linalg.norm(exact)))
+    return cosine, float(np.linalg.norm(estimate) / np.linalg.norm(exact))
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.9])
+@pytest.mark.parametrize("beta", BETAS)
+def test_with_the_tilting_weight_the_actors_expected_update_is_the_exact_gradient(beta, gamma):
+    cosine, ratio = actor_comparison(beta, gamma, tilt=True, discount=True, gae_lambda=0.0)
+    assert cosine == pytest.approx(1.0, abs=1e-9) and ratio == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("beta", BETAS)
+def test_monte_carlo_advantages_with_the_tilting_weight_are_exact_too_at_gamma_one(beta):
+    cosine, ratio = actor_comparison(beta, 1.0, tilt=True, discount=True, gae_lambda=1.0)
+    assert cosine == pytest.approx(1.0, abs=1e-9) and ratio == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("beta", BETAS)
+def test_without_the_tilting_weight_the_update_is_biased_by_a_measured_amount(beta):
+    cosine, ratio = actor_comparison(beta, 1.0, tilt=False, discount=True, gae_lambda=0.0)
+    assert abs(ratio - 1.0) > 1e-4 or cosine < 1 - 1e-6  # not the exact gradient...
+    assert cosine > 0.9  # ...but close in direction at these betas (docs/modules/rsppo.md has the table)
