@@ -1,0 +1,217 @@
+"""RSPPO: PPO with the recursive entropic criterion (risk-sensitive advantages and critic)."""
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_rsreinforce.common.checks import check_real
+from sb3_rsreinforce.common.entropic import risk_sensitive_advantage
+from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
+
+SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
+
+
+class RSPPO(PPO):
+    """
+    Risk-sensitive Proximal Policy Optimization: PPO (clip version) for the recursive entropic criterion
+    ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.
+
+    After each rollout, GAE's advantage ``A`` (the ``gamma * lambda``-discounted sum of TD errors) becomes the
+    risk-sensitive advantage ``(exp(beta A) - 1) / beta``, and the critic's target becomes ``V_old`` plus that
+    advantage. PPO's own update then runs unchanged: the clipped surrogate on the new advantages, and the MSE of the
+    critic toward the new target, whose gradient at ``V_old`` is that of the LinEx loss
+    ``(exp(beta u) - 1 - beta u) / beta^2`` (``u = y - V``) and whose expected step vanishes at the criterion's
+    value. Only beta times a sum of TD errors is exponentiated, never a return. ``beta == 0`` is PPO exactly.
+
+    Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param beta: The risk parameter: ``beta < 0`` is risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` is PPO.
+        It multiplies advantages in reward units: scale it with the rewards (or normalise them with VecNormalize)
+    :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0)
+    :param n_steps: The number of steps to run for each environment per update
+    :param batch_size: Minibatch size
+    :param n_epochs: Number of epoch when optimizing the surrogate loss
+    :param gamma: Discount factor, in [0, 1]
+    :param gae_lambda: Factor for trade-off of bias vs variance for Generalized Advantage Estimator, in [0, 1]. At
+        0 the risk-sensitive advantage is the one-step ``(exp(beta delta) - 1) / beta``, whose mean is 0 at the
+        criterion's value; above 0 it exponentiates GAE's sum of TD errors (exact again at 1 when ``gamma == 1``)
+    :param clip_range: Clipping parameter, it can be a function of the current progress remaining (from 1 to 0).
+    :param clip_range_vf: Clipping parameter for the value function, it can be a function of the current progress
+        remaining (from 1 to 0). None (default): no clipping
+    :param normalize_advantage: Whether to normalize or not the advantage
+    :param ent_coef: Entropy coefficient for the loss calculation
+    :param vf_coef: Value function coefficient for the loss calculation
+    :param max_grad_norm: The maximum value for the gradient clipping
+    :param use_sde: Whether to use generalized State Dependent Exploration (gSDE) instead of action noise exploration
+    :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE; -1: only at the beginning of the
+        rollout
+    :param rollout_buffer_class: Rollout buffer class to use. If ``None``, it will be automatically selected.
+    :param rollout_buffer_kwargs: Keyword arguments to pass to the rollout buffer on creation
+    :param target_kl: Limit the KL divergence between updates (early stopping); None: no limit
+    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
+        returns in the statistics window, in (0, 1]
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": ActorCriticPolicy,
+        "CnnPolicy": ActorCriticCnnPolicy,
+        "MultiInputPolicy": MultiInputActorCriticPolicy,
+    }
+
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str,
+        beta: float = -0.01,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        target_kl: float | None = None,
+        cvar_alpha: float = 0.1,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        self.beta = check_real("beta", beta)
+        self.cvar_alpha = check_real("cvar_alpha", cvar_alpha)
+        if not 0 < self.cvar_alpha <= 1:
+            raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
+        gamma = check_real("gamma", gamma, 0.0, 1.0)
+        gae_lambda = check_real("gae_lambda", gae_lambda, 0.0, 1.0)
+        self._tensorboard_run: str | None = None
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            clip_range=clip_range,
+            clip_range_vf=clip_range_vf,
+            normalize_advantage=normalize_advantage,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            target_kl=target_kl,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        """
+        Collect a rollout as PPO does (with GAE), then make its advantages and the critic's targets risk-sensitive:
+        ``A <- (exp(beta A) - 1) / beta`` and ``returns <- V_old + A``. Callbacks' ``on_rollout_end`` sees GAE's
+        advantages, before the change.
+
+        :raises ExponentialWeightError: if ``exp(beta A)`` overflows float32 (a smaller ``|beta|``, or normalised
+            rewards, fixes it)
+        """
+        collected = super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        if collected and self.beta != 0:
+            self.logger.record("train/beta_advantage_max", float(np.max(self.beta * rollout_buffer.advantages)))
+            advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
+            rollout_buffer.advantages = advantages.astype(np.float32)
+            rollout_buffer.returns = rollout_buffer.advantages + rollout_buffer.values
+        return collected
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        """
+        Write the log, adding the risk statistics of the returns that RSReinforce logs (``rollout/ep_rew_std``,
+        ``rollout/ep_rew_min``, ``rollout/ep_rew_cvar``, ``rollout/ep_rew_certainty_equiv``).
+
+        :param iteration: Current logging iteration
+        """
+        assert self.ep_info_buffer is not None
+        record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
+        super().dump_logs(iteration)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        hparams = {
+            "beta": self.beta,
+            "learning_rate": float(self.lr_schedule(1.0)),
+            "n_steps": self.n_steps,
+            "batch_size": self.batch_size,
+            "n_epochs": self.n_epochs,
+            "gamma": self.gamma,
+            "gae_lambda": self.gae_lambda,
+        }
+        self._tensorboard_run = write_run_header(self.logger, hparams, self._tensorboard_run)
+        return total_timesteps, callback
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_tensorboard_run"]
+
+    def learn(
+        self: SelfRSPPO,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "RSPPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRSPPO:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

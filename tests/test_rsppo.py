@@ -1,0 +1,105 @@
+"""RSPPO: PPO exactly at beta = 0, the risk-sensitive advantages and targets of a rollout, learned risk
+preferences, SB3's contract (save/load, action spaces, TensorBoard risk tags) and clear errors."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sb3_rsreinforce import RSPPO
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.envs import RiskyChoiceEnv
+
+SMALL = {"n_steps": 64, "batch_size": 32, "n_epochs": 2, "seed": 3, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}
+
+
+def cartpole() -> gym.Env:
+    return gym.make("CartPole-v1")
+
+
+def test_at_beta_zero_rsppo_is_ppo_seed_for_seed():
+    ours = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=0.0, **SMALL).learn(512)
+    theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **SMALL).learn(512)
+    for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
+        assert th.equal(mine, reference)
+    np.testing.assert_array_equal(ours.rollout_buffer.advantages, theirs.rollout_buffer.advantages)
+    assert ours._n_updates == theirs._n_updates == 8
+
+
+@pytest.mark.parametrize("beta", [-0.5, 0.3])
+def test_a_rollouts_advantages_and_targets_are_the_risk_sensitive_transform_of_gae(beta):
+    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta, the target V_old + that."""
+    kwargs = {**SMALL, "n_epochs": 1}
+    first_ours = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, **kwargs).learn(64)
+    first_theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs).learn(64)
+    gae = first_theirs.rollout_buffer.advantages
+    np.testing.assert_allclose(first_ours.rollout_buffer.advantages, np.expm1(beta * gae) / beta, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(
+        first_ours.rollout_buffer.returns, first_ours.rollout_buffer.values + first_ours.rollout_buffer.advantages
+    )
+    assert not np.allclose(first_ours.rollout_buffer.advantages, gae)  # beta matters at these advantages
+
+
+@pytest.mark.parametrize(("beta", "prefers_risk"), [(-1.0, False), (0.0, True), (0.5, True)])
+def test_the_learned_choice_follows_the_sign_of_beta(beta, prefers_risk):
+    """RiskyChoiceEnv: the gamble has the higher mean (1.2 against 1.0) and, at beta = -1, the lower certainty
+    equivalent (0.61 against 1.0)."""
+    env = make_vec_env(RiskyChoiceEnv, n_envs=4, seed=0)
+    model = RSPPO("MlpPolicy", env, beta=beta, **{**SMALL, "n_epochs": 4, "batch_size": 64}, learning_rate=3e-3)
+    model.learn(4000)
+    p_risky = model.policy.get_distribution(th.ones(1, 1)).distribution.probs[0, RiskyChoiceEnv.RISKY].item()
+    assert (p_risky > 0.9) if prefers_risk else (p_risky < 0.1)
+
+
+@pytest.mark.parametrize("make_env", [IdentityEnv, IdentityEnvBox, IdentityEnvMultiDiscrete, IdentityEnvMultiBinary])
+def test_every_action_space_and_a_save_load_round_trip(make_env, tmp_path):
+    env = make_vec_env(lambda: make_env(4) if make_env is not IdentityEnvBox else make_env(eps=0.5), n_envs=2, seed=0)
+    model = RSPPO("MlpPolicy", env, beta=-0.2, **SMALL).learn(128)
+    model.save(tmp_path / "model.zip")
+    loaded = RSPPO.load(tmp_path / "model.zip", env=env, device="cpu")
+    assert loaded.beta == -0.2 and loaded.cvar_alpha == 0.1
+    observations = env.reset()
+    np.testing.assert_array_equal(
+        model.predict(observations, deterministic=True)[0], loaded.predict(observations, deterministic=True)[0]
+    )
+    loaded.learn(64, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 256
+
+
+def test_the_risk_tags_reach_tensorboard(tmp_path):
+    model = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.1, tensorboard_log=str(tmp_path), **SMALL)
+    model.learn(256)
+    [run] = tmp_path.iterdir()
+    events = EventAccumulator(str(run), size_guidance={"scalars": 0})
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "train/beta_advantage_max"} <= tags
+    assert run.name.startswith("RSPPO_")
+
+
+def test_advantages_whose_exponential_overflows_raise_a_clear_error():
+    # CartPole's advantages reach tens of reward units: beta = 10 puts beta * A far past float32's exp range.
+    model = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=10.0, **SMALL)
+    with pytest.raises(ExponentialWeightError, match=r"beta \* advantage reaches .* \(beta = 10\).*VecNormalize"):
+        model.learn(256)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        ({"beta": "small"}, TypeError, "beta must be a finite real number"),
+        ({"beta": math.nan}, ValueError, "beta must be a finite real number, got nan"),
+        ({"gae_lambda": 1.5}, ValueError, "gae_lambda must be in"),
+        ({"gamma": -0.1}, ValueError, "gamma must be in"),
+        ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
+    ],
+)
+def test_bad_arguments_are_refused_at_construction(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        RSPPO("MlpPolicy", "CartPole-v1", **kwargs)
