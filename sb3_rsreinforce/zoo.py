@@ -1,19 +1,20 @@
 """
-RSReinforce as an RL Zoo (rl_zoo3) algorithm named ``rsreinforce``.
+RSReinforce and RSPPO as RL Zoo (rl_zoo3) algorithms named ``rsreinforce`` and ``rsppo``.
 
 rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
 hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
-:func:`register` adds ``rsreinforce`` to each of those dicts in place, in every loaded rl_zoo3 module that holds
+:func:`register` adds both algorithms to each of those dicts in place, in every loaded rl_zoo3 module that holds
 one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their flags::
 
     rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -f logs
+    rsreinforce-zoo train --algo rsppo --env LunarLander-v3 -f logs
     rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -optimize --n-trials 20 --storage study.log
     rsreinforce-zoo enjoy --algo rsreinforce --env CartPole-v1 -f logs
     rsreinforce-zoo record-video --algo rsreinforce --env CartPole-v1 -f logs -n 1000
     rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
     python -m sb3_rsreinforce.zoo train ...
 
-Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` (installed as package data).
+Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` or ``rsppo.yml`` (package data).
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
@@ -30,12 +31,16 @@ from typing import TYPE_CHECKING, Any
 from torch import nn
 
 from sb3_rsreinforce.common.extras import MissingExtraError, is_installed, require_extra
+from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
 if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
     import optuna
 
 ALGO = "rsreinforce"
+"""The default ``--algo``."""
+CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml"}
+"""The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
 NET_ARCHS = {
     "paper": {"pi": [16], "vf": [16]},
@@ -90,6 +95,42 @@ def sample_rsreinforce_params(trial: "optuna.Trial", n_actions: int, n_envs: int
     return hyperparams
 
 
+def sampled_beta(sampled_params: dict[str, Any]) -> float:
+    """beta from a trial's ``beta_sign`` and ``abs_beta`` (the samplers draw its magnitude on a log scale)."""
+    return (-1.0 if sampled_params["beta_sign"] == "negative" else 1.0) * sampled_params["abs_beta"]
+
+
+def sample_rsppo_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Optuna sampler for RSPPO: rl_zoo3's PPO sampler, plus beta's sign and its magnitude on a log scale (1e-3 to 1).
+
+    :param trial: the Optuna trial
+    :param n_actions: passed on to rl_zoo3's PPO sampler
+    :param n_envs: passed on to rl_zoo3's PPO sampler
+    :param additional_args: passed on to rl_zoo3's PPO sampler
+    :return: RSPPO keyword arguments
+    """
+    from rl_zoo3.hyperparams_opt import sample_ppo_params
+
+    trial.suggest_categorical("beta_sign", ["negative", "positive"])
+    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
+    hyperparams = {**sample_ppo_params(trial, n_actions, n_envs, additional_args), "beta": sampled_beta(trial.params)}
+    trial.set_user_attr("beta", hyperparams["beta"])
+    return hyperparams
+
+
+def convert_rsppo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn a trial's raw parameters into RSPPO keyword arguments (rl_zoo3 uses this for ``--trial-id``).
+
+    :param sampled_params: ``trial.params``
+    """
+    from rl_zoo3.hyperparams_opt import convert_onpolicy_params
+
+    ppo_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
+    return {**convert_onpolicy_params(ppo_params), "beta": sampled_beta(sampled_params)}
+
+
 def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) -> dict[str, Any]:
     """
     Turn a trial's raw parameters into RSReinforce keyword arguments (rl_zoo3 uses this for ``--trial-id``).
@@ -97,9 +138,8 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
     :param sampled_params: ``trial.params``
     :param n_envs: number of training envs
     """
-    sign = -1.0 if sampled_params["beta_sign"] == "negative" else 1.0
     return {
-        "beta": sign * sampled_params["abs_beta"],
+        "beta": sampled_beta(sampled_params),
         "learning_rate": sampled_params["learning_rate"],
         "n_episodes": sampled_params["episodes_per_env"] * n_envs,
         "ent_coef": sampled_params["ent_coef"],
@@ -113,22 +153,22 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
 
 def register() -> None:
     """
-    Add ``rsreinforce`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, in place,
+    Add ``rsreinforce`` and ``rsppo`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, in place,
     in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import them by name).
     """
     for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
         importlib.import_module(name)
-    entries = {
-        "ALGOS": RSReinforce,
-        "HYPERPARAMS_SAMPLER": sample_rsreinforce_params,
-        "HYPERPARAMS_CONVERTER": convert_rsreinforce_params,
+    entries: dict[str, dict[str, Any]] = {
+        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO},
+        "HYPERPARAMS_SAMPLER": {ALGO: sample_rsreinforce_params, "rsppo": sample_rsppo_params},
+        "HYPERPARAMS_CONVERTER": {ALGO: convert_rsreinforce_params, "rsppo": convert_rsppo_params},
     }
     for module_name, module in list(sys.modules.items()):
         if module_name == "rl_zoo3" or module_name.startswith("rl_zoo3."):
-            for attribute, value in entries.items():
+            for attribute, ours in entries.items():
                 table = getattr(module, attribute, None)
                 if isinstance(table, dict):
-                    table[ALGO] = value
+                    table.update(ours)
 
 
 def _option_value(args: Sequence[str], *names: str) -> str | None:
@@ -223,8 +263,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     algo = _option_value(rest, "--algo")
     if algo is None:
         rest = ["--algo", ALGO, *rest]
-    if command == "train" and algo in (None, ALGO) and _option_value(rest, "-conf", "--conf-file") is None:
-        rest += ["--conf-file", str(config_path())]
+    if command == "train" and (algo or ALGO) in CONFIG_FILES and _option_value(rest, "-conf", "--conf-file") is None:
+        rest += ["--conf-file", str(config_path(CONFIG_FILES[algo or ALGO]))]
     storage = _option_value(rest, "--storage")
     with _one_line_errors(command), _one_line_storage_errors(command, storage):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")

@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
-from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce import RSPPO, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -158,6 +158,34 @@ def test_sampler_and_converter():
     assert params["beta"] == -0.05 and params["n_episodes"] == 20 and params["baseline"] == "value"
     assert params["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
     RSReinforce("MlpPolicy", "CartPole-v1", **params)  # valid arguments
+
+
+def test_rsppo_sampler_and_converter():
+    ppo = {"batch_size_pow": 6, "n_steps_pow": 8, "one_minus_gamma": 0.01, "one_minus_gae_lambda": 0.05}
+    ppo |= {"learning_rate": 3e-4, "ent_coef": 1e-3, "clip_range": 0.2, "n_epochs": 5, "max_grad_norm": 0.5}
+    trial = optuna.trial.FixedTrial(
+        {"beta_sign": "positive", "abs_beta": 0.02, **ppo, "net_arch": "tiny", "activation_fn": "tanh"}
+    )
+    params = zoo.sample_rsppo_params(trial, n_actions=2, n_envs=4, additional_args={})
+    assert params["beta"] == 0.02 and params["n_steps"] == 256 and params["gamma"] == pytest.approx(0.99)
+    assert zoo.convert_rsppo_params(trial.params) == params  # what --trial-id trains
+    RSPPO("MlpPolicy", "CartPole-v1", **params)  # valid arguments
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", list(yaml.safe_load((ROOT / "zoo_configs" / "rsppo.yml").read_text())))
+def test_every_rsppo_entry_builds_an_rsppo_model_through_the_zoo_from_the_shipped_config(env_id, tmp_path, monkeypatch):
+    import rl_zoo3.exp_manager
+
+    built = {}
+    monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
+    zoo.main(["train", "--algo", "rsppo", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rsppo.yml").read_text())[env_id]
+    assert type(model) is RSPPO and model.beta == entry["beta"] and model.beta < 0
+    assert (model.n_steps, model.gamma, model.gae_lambda, model.n_epochs) == (
+        entry["n_steps"], entry["gamma"], entry["gae_lambda"], entry["n_epochs"]
+    )  # fmt: skip
+    assert model._vec_normalize_env is None or not model._vec_normalize_env.norm_reward
 
 
 def zoo_entries():
