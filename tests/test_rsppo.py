@@ -13,7 +13,9 @@ from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox, IdentityE
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_rsreinforce import RSPPO
+from sb3_rsreinforce.common.entropic import linex_loss
 from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.rsppo.rsppo import critic_loss
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 
 SMALL = {"n_steps": 64, "batch_size": 32, "n_epochs": 2, "seed": 3, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}
@@ -33,17 +35,25 @@ def test_at_beta_zero_rsppo_is_ppo_seed_for_seed():
 
 
 @pytest.mark.parametrize("beta", [-0.5, 0.3])
-def test_a_rollouts_advantages_and_targets_are_the_risk_sensitive_transform_of_gae(beta):
-    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta, the target V_old + that."""
+def test_a_rollouts_advantages_are_the_risk_sensitive_transform_of_gae(beta):
+    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta; the critic's target stays."""
     kwargs = {**SMALL, "n_epochs": 1}
     first_ours = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, **kwargs).learn(64)
     first_theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs).learn(64)
     gae = first_theirs.rollout_buffer.advantages
     np.testing.assert_allclose(first_ours.rollout_buffer.advantages, np.expm1(beta * gae) / beta, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(
-        first_ours.rollout_buffer.returns, first_ours.rollout_buffer.values + first_ours.rollout_buffer.advantages
-    )
+    np.testing.assert_array_equal(first_ours.rollout_buffer.returns, first_theirs.rollout_buffer.returns)  # GAE's
     assert not np.allclose(first_ours.rollout_buffer.advantages, gae)  # beta matters at these advantages
+
+
+@pytest.mark.parametrize("beta", [-0.7, 0.0, 0.4])
+def test_the_critic_loss_is_twice_linex_and_mse_at_beta_zero(beta):
+    errors = th.tensor([3.0, -2.0, 0.5, 0.0])
+    expected = 2 * linex_loss(errors.numpy(), beta).mean()
+    assert critic_loss(errors, beta).item() == pytest.approx(expected, rel=1e-6)
+    assert critic_loss(errors, 0.0).item() == th.nn.functional.mse_loss(errors, th.zeros(4)).item()
+    with pytest.raises(ExponentialWeightError, match=r"beta \* critic error reaches 100"):
+        critic_loss(th.tensor([1000.0]), 0.1)
 
 
 @pytest.mark.parametrize(("beta", "prefers_risk"), [(-1.0, False), (0.0, True), (0.5, True)])

@@ -12,8 +12,9 @@ then measures:
 - with sampled actions (the policy that was trained), ``EVAL_EPISODES`` episodes: the mean return, CVaR_0.1 and the
   hazard rate.
 
-Arms (the weight options of section 3 of the issue): ``raw`` (the paper's ``beta * exp(beta * R_t)``), ``centred``
-(``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline).
+Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta * exp(beta * R_t)``), ``centred``
+(``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline); and ``rsppo``
+(:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion).
 """
 
 import time
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-ARMS = ("raw", "centred", "value")
+ARMS = ("raw", "centred", "value", "rsppo")
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
 ENV_KWARGS: dict[str, Any] = {"max_steps": 30}
 """The default layout, slip and rewards; episodes truncated at 30 steps (the DP's routes take 4 and 6)."""
@@ -50,9 +51,14 @@ class PathRun:
         return out / "runs" / "risky_path" / f"{self.name}.json"
 
     def kwargs(self) -> dict[str, Any]:
-        """RSReinforce's keyword arguments: the library's defaults, the run's beta, and the arm's baseline."""
-        baseline: dict[str, Any] = {"raw": {}, "centred": {"baseline": self.beta}, "value": {"baseline": "value"}}
-        return {"beta": self.beta, **baseline[self.arm]}
+        """The algorithm's keyword arguments: the library's defaults, the run's beta, and the arm's own."""
+        arm: dict[str, Any] = {
+            "raw": {},
+            "centred": {"baseline": self.beta},
+            "value": {"baseline": "value"},
+            "rsppo": {"gamma": 1.0},
+        }
+        return {"beta": self.beta, **arm[self.arm]}
 
     def train(self, out: Path) -> dict[str, Any]:
         return train_and_measure(self)
@@ -81,13 +87,14 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
 
-    from sb3_rsreinforce import RSReinforce
+    from sb3_rsreinforce import RSPPO, RSReinforce
     from sb3_rsreinforce.common.risk import cvar
     from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
     th.set_num_threads(1)
     start = time.perf_counter()
-    model = RSReinforce("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
+    algorithm = RSPPO if run.arm == "rsppo" else RSReinforce
+    model = algorithm("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
     model.learn(run.timesteps)
     grid = SlipperyGridEnv(**ENV_KWARGS)
     probabilities = policy_probabilities(model, grid.n_cells)

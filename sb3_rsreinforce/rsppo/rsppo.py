@@ -4,18 +4,43 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.checks import check_real
-from sb3_rsreinforce.common.entropic import risk_sensitive_advantage
+from sb3_rsreinforce.common.entropic import LOG_FLOAT32_MAX, risk_sensitive_advantage
+from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
 
 SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
+
+
+def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
+    """
+    Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
+    ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
+
+    :param errors: ``y - V``, the critic's targets minus its predictions
+    :param beta: the risk parameter
+    :return: a scalar tensor, float32
+    :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
+    """
+    if beta == 0:
+        return (errors**2).mean()
+    u = beta * errors.double()
+    largest = float(u.detach().max())
+    if largest > LOG_FLOAT32_MAX:
+        raise ExponentialWeightError(
+            f"beta * critic error reaches {largest:.4g} (beta = {beta:g}): exp() of it is out of float32's range. "
+            "Use a smaller |beta|, or scale the rewards (VecNormalize)."
+        )
+    return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
 class RSPPO(PPO):
@@ -24,11 +49,11 @@ class RSPPO(PPO):
     ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.
 
     After each rollout, GAE's advantage ``A`` (the ``gamma * lambda``-discounted sum of TD errors) becomes the
-    risk-sensitive advantage ``(exp(beta A) - 1) / beta``, and the critic's target becomes ``V_old`` plus that
-    advantage. PPO's own update then runs unchanged: the clipped surrogate on the new advantages, and the MSE of the
-    critic toward the new target, whose gradient at ``V_old`` is that of the LinEx loss
-    ``(exp(beta u) - 1 - beta u) / beta^2`` (``u = y - V``) and whose expected step vanishes at the criterion's
-    value. Only beta times a sum of TD errors is exponentiated, never a return. ``beta == 0`` is PPO exactly.
+    risk-sensitive advantage ``(exp(beta A) - 1) / beta``. PPO's update then runs with two changes: the clipped
+    surrogate uses those advantages, and the critic is fitted to GAE's target ``y`` by the LinEx loss
+    ``2 (exp(beta u) - 1 - beta u) / beta^2`` (``u = y - V``), whose minimiser is the certainty equivalent of ``y``
+    (SB3's MSE at ``beta == 0``). Only beta times a sum of TD errors, or a critic error, is exponentiated, never a
+    return. ``beta == 0`` is PPO exactly (PPO's own ``train``).
 
     Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
 
@@ -146,8 +171,8 @@ class RSPPO(PPO):
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
     ) -> bool:
         """
-        Collect a rollout as PPO does (with GAE), then make its advantages and the critic's targets risk-sensitive:
-        ``A <- (exp(beta A) - 1) / beta`` and ``returns <- V_old + A``. Callbacks' ``on_rollout_end`` sees GAE's
+        Collect a rollout as PPO does (with GAE), then make its advantages risk-sensitive,
+        ``A <- (exp(beta A) - 1) / beta``; the critic's targets stay GAE's. Callbacks' ``on_rollout_end`` sees GAE's
         advantages, before the change.
 
         :raises ExponentialWeightError: if ``exp(beta A)`` overflows float32 (a smaller ``|beta|``, or normalised
@@ -158,8 +183,85 @@ class RSPPO(PPO):
             self.logger.record("train/beta_advantage_max", float(np.max(self.beta * rollout_buffer.advantages)))
             advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
             rollout_buffer.advantages = advantages.astype(np.float32)
-            rollout_buffer.returns = rollout_buffer.advantages + rollout_buffer.values
         return collected
+
+    def train(self) -> None:
+        """
+        Update policy and critic on the rollout buffer: PPO's update (``PPO.train`` itself at ``beta == 0``), with
+        the LinEx loss of :func:`critic_loss` in place of the MSE.
+        """
+        if self.beta == 0:
+            super().train()
+            return
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        entropy_losses: list[float] = []
+        pg_losses: list[float] = []
+        value_losses: list[float] = []
+        clip_fractions: list[float] = []
+        approx_kl_divs: list[np.ndarray] = []
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                actions = rollout_data.actions
+                if isinstance(self.action_space, spaces.Discrete):
+                    actions = rollout_data.actions.long().flatten()
+                values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
+                values = values.flatten()
+                advantages = rollout_data.advantages
+                if self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                # The clipped surrogate, on the risk-sensitive advantages
+                ratio = th.exp(log_prob - rollout_data.old_log_prob)
+                policy_loss_1 = advantages * ratio
+                policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
+                policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+                values_pred = values
+                if clip_range_vf is not None:
+                    values_pred = rollout_data.old_values + th.clamp(
+                        values - rollout_data.old_values, -clip_range_vf, clip_range_vf
+                    )
+                # The critic: LinEx toward GAE's target, where PPO has the MSE
+                value_loss = critic_loss(rollout_data.returns - values_pred, self.beta)
+                value_losses.append(value_loss.item())
+                entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
+                entropy_losses.append(entropy_loss.item())
+                loss = policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                with th.no_grad():
+                    log_ratio = log_prob - rollout_data.old_log_prob
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+            self._n_updates += 1
+            if not continue_training:
+                break
+        explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
+        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
+        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
+        self.logger.record("train/value_loss", np.mean(value_losses))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_var)
+        if hasattr(self.policy, "log_std"):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+        if clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
 
     def dump_logs(self, iteration: int = 0) -> None:
         """
