@@ -88,6 +88,28 @@ def settings(env: str) -> list[dict[str, float]]:
     return [{}] + [{name: multiple * value} for name, value in NOMINAL[env].items() for multiple in MULTIPLES]
 
 
+def zoo_train(algo: str, env: str, seed: int, folder: Path, timesteps: int, hyperparams: Sequence[str] = ()) -> None:
+    """
+    Train as a zoo user does: ``rsreinforce-zoo train`` in a subprocess, with the shipped config (or rl_zoo3's own
+    for its algorithms), one torch thread and no evaluation callback; the model lands under ``folder``.
+
+    :param algo: the zoo's algo name (``rsreinforce``, ``rsppo``, ``ppo``, ...)
+    :param env: the env id
+    :param seed: the run's seed
+    :param folder: the zoo's ``-f`` log folder
+    :param timesteps: the training budget (``--n-timesteps``)
+    :param hyperparams: ``-params`` entries, e.g. ``["beta:-0.1"]``
+    :raises subprocess.CalledProcessError: if training fails
+    """
+    command = [
+        sys.executable, "-m", "sb3_rsreinforce.zoo", "train", "--algo", algo, "--env", env, "--seed", str(seed),
+        "-f", str(folder), "--n-timesteps", str(timesteps), "--eval-freq", "-1", "--num-threads", "1", "--verbose", "0",
+    ]  # fmt: skip
+    if hyperparams:
+        command += ["-params", *hyperparams]
+    subprocess.run(command, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.DEVNULL)
+
+
 def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     """
     Train one run with ``rsreinforce-zoo train`` (a subprocess, one torch thread), then evaluate its final model
@@ -103,15 +125,8 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
 
     register()  # rl_zoo3's ALGOS learns "rsreinforce" (the loader looks the algo up there)
     folder = logs / run.env / run.name
-    command = [
-        sys.executable, "-m", "sb3_rsreinforce.zoo", "train", "--algo", run.zoo_algo(), "--env", run.env,
-        "--seed", str(run.seed), "-f", str(folder), "--n-timesteps", str(run.timesteps), "--eval-freq", "-1",
-        "--num-threads", "1", "--verbose", "0",
-    ]  # fmt: skip
-    if run.zoo_hyperparams():
-        command += ["-params", *run.zoo_hyperparams()]
     start = time.perf_counter()
-    subprocess.run(command, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.DEVNULL)
+    zoo_train(run.zoo_algo(), run.env, run.seed, folder, run.timesteps, run.zoo_hyperparams())
     trained = time.perf_counter()
     cells = []
     for setting in settings(run.env):
