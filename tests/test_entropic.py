@@ -14,7 +14,7 @@ import pytest
 import torch as th
 
 from sb3_rsreinforce import RSReinforce
-from sb3_rsreinforce.common.entropic import linex_loss, risk_sensitive_advantage, tilting_weights
+from sb3_rsreinforce.common.entropic import linex_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.risk import certainty_equivalent
 from tests import tiny_mdp
@@ -56,9 +56,18 @@ def test_certainty_equivalent_of_a_distribution_by_hand():
     )
 
 
-def test_tilting_weights_by_hand():
+def test_td_sums_and_tilting_weights_by_hand():
     deltas, starts = np.array([1.0, 2.0, -1.0, 3.0, 0.5]), np.array([1, 0, 0, 1, 0])
-    np.testing.assert_allclose(tilting_weights(deltas, starts, 0.5), np.exp(0.5 * np.array([0, 1, 3, 0, 3])))
+    sums, carry = td_sums_before(deltas, starts)
+    np.testing.assert_array_equal(sums, [0, 1, 3, 0, 3])
+    assert carry == 3.5
+    np.testing.assert_allclose(tilting_weights(sums, 0.5), np.exp(0.5 * np.array([0, 1, 3, 0, 3])))
+    # Two envs, steps first, an episode carried in from the previous rollout in env 0.
+    sums, carry = td_sums_before(np.array([[1.0, 2.0], [1.0, 2.0]]), np.array([[0, 1], [1, 0]]), carried=np.array([5.0, 9.0]))
+    np.testing.assert_array_equal(sums, [[5.0, 0.0], [0.0, 2.0]])
+    np.testing.assert_array_equal(carry, [1.0, 4.0])
+    with pytest.raises(ExponentialWeightError, match="sum of earlier TD errors"):
+        tilting_weights(np.array([100.0]), 1.0)
 
 
 def exact_policy():
@@ -148,7 +157,8 @@ def actor_comparison(beta: float, gamma: float, tilt: bool, discount: bool, gae_
     if tilt:
         starts = np.zeros_like(deltas)
         starts[:, 0] = 1
-        weights = weights * tilting_weights(deltas.reshape(-1), starts.reshape(-1), beta).reshape(deltas.shape)
+        sums, _ = td_sums_before(deltas.reshape(-1), starts.reshape(-1))
+        weights = weights * tilting_weights(sums, beta).reshape(deltas.shape)
     if discount:
         weights = weights * gamma ** np.arange(HORIZON)
     estimate = tiny_mdp.expected_estimate(policy, weights)

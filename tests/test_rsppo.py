@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -44,6 +45,39 @@ def test_a_rollouts_advantages_are_the_risk_sensitive_transform_of_gae(beta):
     np.testing.assert_allclose(first_ours.rollout_buffer.advantages, np.expm1(beta * gae) / beta, rtol=1e-6, atol=1e-7)
     np.testing.assert_array_equal(first_ours.rollout_buffer.returns, first_theirs.rollout_buffer.returns)  # GAE's
     assert not np.allclose(first_ours.rollout_buffer.advantages, gae)  # beta matters at these advantages
+
+
+def first_rollout(model: PPO) -> RolloutBuffer:
+    """The model's first rollout, as collect_rollouts leaves it (steps x envs), before any update."""
+    _, callback = model._setup_learn(model.n_steps * model.n_envs)
+    callback.on_training_start(locals(), globals())
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
+    return model.rollout_buffer
+
+
+def test_the_tilting_weight_multiplies_each_steps_advantage_by_the_exponential_of_its_earlier_td_errors():
+    kwargs = {**SMALL, "n_epochs": 1, "gamma": 0.97, "gae_lambda": 0.9}
+    beta = -0.2
+    ours = first_rollout(
+        RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, tilting_weight=True, **kwargs)
+    )
+    theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs)
+    buffer = first_rollout(theirs)  # the same rollout; recompute its TD errors from rewards and values
+    with th.no_grad():
+        last = theirs.policy.predict_values(th.as_tensor(theirs._last_obs)).numpy().flatten()
+    next_values = np.vstack([buffer.values[1:], last])
+    next_live = np.vstack([1.0 - buffer.episode_starts[1:], 1.0 - theirs._last_episode_starts])
+    deltas = buffer.rewards + 0.97 * next_values * next_live - buffer.values
+    weights = np.ones_like(deltas)
+    for env in (0, 1):
+        running = 0.0
+        for t in range(len(deltas)):
+            running = 0.0 if buffer.episode_starts[t, env] else running
+            weights[t, env] = np.exp(beta * running)
+            running += deltas[t, env]
+    assert weights.min() < 0.99 or weights.max() > 1.01  # the weights are not all 1 here
+    expected = weights * np.expm1(beta * buffer.advantages) / beta
+    np.testing.assert_allclose(ours.advantages, expected, rtol=1e-4, atol=1e-5)
 
 
 @pytest.mark.parametrize("beta", [-0.7, 0.0, 0.4])
@@ -108,6 +142,7 @@ def test_advantages_whose_exponential_overflows_raise_a_clear_error():
         ({"gae_lambda": 1.5}, ValueError, "gae_lambda must be in"),
         ({"gamma": -0.1}, ValueError, "gamma must be in"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
+        ({"tilting_weight": "yes"}, TypeError, "tilting_weight must be"),
     ],
 )
 def test_bad_arguments_are_refused_at_construction(kwargs, error, message):

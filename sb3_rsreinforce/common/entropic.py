@@ -15,7 +15,7 @@ only beta times a TD error (or a sum of TD errors) is exponentiated.
   tends to x as beta goes to 0. Its mean over the action and the next state is 0 at the criterion's value: it is
   an advantage.
 - :func:`tilting_weights`: ``exp(beta sum_{k<t} delta_k)``, the factor that the exact policy gradient of V(s_0)
-  puts on step t (with ``gamma^t``).
+  puts on step t (with ``gamma^t``), from the sums of :func:`td_sums_before`.
 """
 
 import numpy as np
@@ -67,25 +67,40 @@ def linex_loss(errors: np.ndarray, beta: float) -> np.ndarray:
     return (np.expm1(beta * u) - beta * u) / beta**2
 
 
-def tilting_weights(td_errors: np.ndarray, episode_starts: np.ndarray, beta: float) -> np.ndarray:
+def td_sums_before(
+    td_errors: np.ndarray, episode_starts: np.ndarray, carried: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """
-    ``exp(beta * sum_{k<t} delta_k)``, the sum running from the step's episode start to the step before it (1 at an
-    episode's first step). With ``gamma = 1`` the sum is ``R_<t + V(s_t) - V(s_0)``.
+    ``sum_{k<t} delta_k`` for every step: the TD errors of its episode before it (0 at an episode's first step).
+    With ``gamma = 1`` this is ``R_<t + V(s_t) - V(s_0)``.
 
-    :param td_errors: the TD errors of consecutive steps of one env, shape ``(n_steps,)``
-    :param episode_starts: 1 where a step starts an episode, shape ``(n_steps,)``
+    :param td_errors: TD errors of consecutive steps, shape ``(n_steps,)`` or ``(n_steps, n_envs)`` (steps first)
+    :param episode_starts: 1 where a step starts an episode, the same shape
+    :param carried: each env's sum at the first step, from an earlier rollout of the same episodes (default 0)
+    :return: ``(sums, carry)``: the sums before each step (float64, the shape of ``td_errors``), and each env's sum
+        after the last step, to carry into the next rollout
+    """
+    deltas = np.asarray(td_errors, dtype=np.float64)
+    starts = np.asarray(episode_starts, dtype=bool)
+    running = np.zeros(deltas.shape[1:]) if carried is None else np.asarray(carried, dtype=np.float64).copy()
+    sums = np.empty_like(deltas)
+    for t in range(len(deltas)):
+        running = np.where(starts[t], 0.0, running)
+        sums[t] = running
+        running = running + deltas[t]
+    return sums, running
+
+
+def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
+    """
+    ``exp(beta * sum_{k<t} delta_k)``, the factor that the exact policy gradient of ``V(s_0)`` puts on step t (with
+    ``gamma^t``), from the sums of :func:`td_sums_before`.
+
+    :param td_sums: the sums of earlier TD errors, any shape
     :param beta: the risk parameter
-    :return: float64, shape ``(n_steps,)``
+    :return: float64, the shape of ``td_sums``
     :raises ExponentialWeightError: if a weight overflows float32
     """
-    deltas = np.asarray(td_errors, dtype=np.float64).reshape(-1)
-    starts = np.asarray(episode_starts, dtype=bool).reshape(-1)
-    before = np.zeros_like(deltas)
-    running = 0.0
-    for t in range(len(deltas)):
-        if starts[t]:
-            running = 0.0
-        before[t] = running
-        running += deltas[t]
-    _check_exponent(beta * before, beta, "the sum of earlier TD errors")
-    return np.exp(beta * before)
+    exponents = beta * np.asarray(td_sums, dtype=np.float64)
+    _check_exponent(exponents, beta, "the sum of earlier TD errors")
+    return np.exp(exponents)

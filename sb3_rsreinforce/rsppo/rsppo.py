@@ -13,8 +13,8 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_rsreinforce.common.checks import check_real
-from sb3_rsreinforce.common.entropic import LOG_FLOAT32_MAX, risk_sensitive_advantage
+from sb3_rsreinforce.common.checks import check_bool, check_real
+from sb3_rsreinforce.common.entropic import LOG_FLOAT32_MAX, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
 
@@ -82,6 +82,9 @@ class RSPPO(PPO):
     :param rollout_buffer_class: Rollout buffer class to use. If ``None``, it will be automatically selected.
     :param rollout_buffer_kwargs: Keyword arguments to pass to the rollout buffer on creation
     :param target_kl: Limit the KL divergence between updates (early stopping); None: no limit
+    :param tilting_weight: Multiply step t's advantage by the tilting weight ``exp(beta sum_{k<t} delta_k)`` (the sum
+        over its episode's earlier steps, carried across rollouts), the factor that the exact gradient of ``V(s_0)``
+        has and PPO's form drops (as PPO drops ``gamma^t``). Off by default: its effect is measured in the docs
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
         returns in the statistics window, in (0, 1]
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -122,6 +125,7 @@ class RSPPO(PPO):
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         target_kl: float | None = None,
+        tilting_weight: bool = False,
         cvar_alpha: float = 0.1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -132,6 +136,8 @@ class RSPPO(PPO):
         _init_setup_model: bool = True,
     ):
         self.beta = check_real("beta", beta)
+        self.tilting_weight = check_bool("tilting_weight", tilting_weight)
+        self._td_sums: np.ndarray | None = None  # per env: the sum of TD errors of its running episode so far
         self.cvar_alpha = check_real("cvar_alpha", cvar_alpha)
         if not 0 < self.cvar_alpha <= 1:
             raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
@@ -182,8 +188,23 @@ class RSPPO(PPO):
         if collected and self.beta != 0:
             self.logger.record("train/beta_advantage_max", float(np.max(self.beta * rollout_buffer.advantages)))
             advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
+            if self.tilting_weight:
+                advantages *= self._tilting_weights(rollout_buffer)
             rollout_buffer.advantages = advantages.astype(np.float32)
         return collected
+
+    def _tilting_weights(self, rollout_buffer: RolloutBuffer) -> np.ndarray:
+        """
+        The tilting weight of every step of the rollout, from the TD errors that GAE's advantages hold:
+        ``A_t = delta_t + gamma lambda (1 - start_{t+1}) A_{t+1}``, and ``A = delta`` at the rollout's last step.
+        """
+        gae = rollout_buffer.advantages.astype(np.float64)
+        deltas = gae.copy()
+        deltas[:-1] -= self.gamma * self.gae_lambda * (1.0 - rollout_buffer.episode_starts[1:]) * gae[1:]
+        if self._td_sums is None or self._td_sums.shape != (self.n_envs,):
+            self._td_sums = np.zeros(self.n_envs)
+        sums, self._td_sums = td_sums_before(deltas, rollout_buffer.episode_starts, self._td_sums)
+        return tilting_weights(sums, self.beta)
 
     def train(self) -> None:
         """
@@ -293,6 +314,7 @@ class RSPPO(PPO):
             "n_epochs": self.n_epochs,
             "gamma": self.gamma,
             "gae_lambda": self.gae_lambda,
+            "tilting_weight": self.tilting_weight,
         }
         self._tensorboard_run = write_run_header(self.logger, hparams, self._tensorboard_run)
         return total_timesteps, callback
