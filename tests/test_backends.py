@@ -122,7 +122,13 @@ def test_a_run_that_raises_fails_the_sweep_by_name_and_the_others_are_written(tm
 @pytest.mark.slow
 def test_an_interrupted_ray_driver_resumes_with_only_the_missing_runs(tmp_path):
     before = ray_processes()
-    command = [sys.executable, "-m", "sb3_rsreinforce.experiments", "reproduce", "--env", "CartPole", "--seeds", "4"]
+    # Ctrl-C's SIGINT, handled as Python does by default even where this test's own process ignores it (a job
+    # started in the background by a non-interactive shell ignores SIGINT, and its children inherit that).
+    driver_main = (
+        "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "runpy.run_module('sb3_rsreinforce.experiments', run_name='__main__', alter_sys=True)"
+    )
+    command = [sys.executable, "-c", driver_main, "reproduce", "--env", "CartPole", "--seeds", "4"]
     command += ["--episodes", "200", "--arms", "reinforce", "--workers", "1", "--backend", "ray", "--out", str(tmp_path)]
     environment = {**os.environ, "MPLBACKEND": "Agg"}
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)

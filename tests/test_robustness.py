@@ -25,6 +25,10 @@ def test_the_grid_holds_two_sweeps_of_five_multiples_around_the_nominal_cell():
     runs = robustness.build_runs(["Acrobot-v1"], ["rsreinforce", "ppo"], [-0.1, 0.0], seeds=2)
     names = ["rsreinforce__beta-0.1__seed0", "rsreinforce__beta+0__seed0", "ppo__seed0"]
     assert [run.name for run in runs] == names + [name.replace("seed0", "seed1") for name in names]
+    [rsppo] = robustness.build_runs(["CartPole-v1"], ["rsppo"], [-0.1], seeds=1)
+    assert (rsppo.name, rsppo.label, rsppo.zoo_algo(), rsppo.zoo_hyperparams()) == (
+        "rsppo__beta-0.1__seed0", "rsppo (beta = -0.1)", "rsppo", ["beta:-0.1"]
+    )  # fmt: skip
     assert {run.timesteps for run in runs} == {robustness.TIMESTEPS["Acrobot-v1"]}
     assert runs[0].zoo_hyperparams() == ["beta:-0.1"] and runs[-1].zoo_hyperparams() == []
 

@@ -52,7 +52,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     risky.formatter_class = argparse.RawDescriptionHelpFormatter
     risky.add_argument("--seeds", type=int, default=10, help="seeds per arm and beta")
-    risky.add_argument("--arms", nargs="+", choices=risky_path.ARMS, default=list(risky_path.ARMS))
+    risky.add_argument("--arms", nargs="+", choices=risky_path.ARMS, default=list(risky_path.DEFAULT_ARMS))
     risky.add_argument("--betas", nargs="+", type=float, default=list(risky_path.BETAS))
     risky.add_argument("--timesteps", type=int, default=risky_path.TIMESTEPS, help="training steps per run")
     add_runner_arguments(risky, "runs/risky_path")
@@ -61,7 +61,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         description=robustness.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )  # fmt: skip
     robust.add_argument("--env", nargs="+", choices=robustness.ENVS, default=list(robustness.ENVS))
-    robust.add_argument("--arms", nargs="+", choices=robustness.ARMS, default=list(robustness.ARMS))
+    robust.add_argument("--arms", nargs="+", choices=robustness.ARMS, default=list(robustness.DEFAULT_ARMS))
     robust.add_argument("--betas", nargs="+", type=float, default=list(robustness.BETAS), help="of the rsreinforce arm")
     robust.add_argument("--seeds", type=int, default=10, help="seeds per arm (and beta)")
     robust.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the env's budget)")

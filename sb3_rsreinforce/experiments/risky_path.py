@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-ARMS = ("raw", "centred", "value", "rsppo")
+DEFAULT_ARMS = ("raw", "centred", "value")
+ARMS = (*DEFAULT_ARMS, "rsppo")
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
 ENV_KWARGS: dict[str, Any] = {"max_steps": 30}
 """The default layout, slip and rewards; episodes truncated at 30 steps (the DP's routes take 4 and 6)."""

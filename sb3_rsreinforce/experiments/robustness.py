@@ -8,7 +8,8 @@ env's physics: ``EVAL_EPISODES`` episodes per cell with sampled actions (the pol
 deterministic actions at the nominal cell.
 
 Arms: ``rsreinforce`` at each of ``BETAS`` (risk-averse, and 0), ``reinforce_value`` (beta 0 with a value baseline)
-and ``ppo`` (SB3's PPO with rl_zoo3's hyperparameters: the risk-neutral reference a user would pick).
+and ``ppo`` (SB3's PPO with rl_zoo3's hyperparameters: the risk-neutral reference a user would pick); and, when
+asked for, ``rsppo`` at each of ``BETAS`` (the shipped ``rsppo.yml``: rl_zoo3's PPO settings plus beta).
 """
 
 import json
@@ -34,7 +35,10 @@ NOMINAL: dict[str, dict[str, float]] = {
 MULTIPLES = (0.25, 0.5, 1.0, 2.0, 3.0)
 """Each parameter is set to these multiples of its nominal value, one at a time."""
 BETAS = (-0.01, -0.1, 0.0)
-ARMS = ("rsreinforce", "reinforce_value", "ppo")
+DEFAULT_ARMS = ("rsreinforce", "reinforce_value", "ppo")
+ARMS = (*DEFAULT_ARMS, "rsppo")
+BETA_ARMS = ("rsreinforce", "rsppo")
+"""The arms run once per beta."""
 EVAL_EPISODES = 30
 EVAL_ENVS = 10
 """Test envs stepped together (SB3's evaluate_policy takes EVAL_EPISODES / EVAL_ENVS episodes from each)."""
@@ -53,19 +57,19 @@ class RobustRun:
 
     @property
     def name(self) -> str:
-        beta = f"__beta{self.beta:+g}" if self.arm == "rsreinforce" else ""
+        beta = f"__beta{self.beta:+g}" if self.arm in BETA_ARMS else ""
         return f"{self.arm}{beta}__seed{self.seed}"
 
     @property
     def label(self) -> str:
         """The arm as the summary names it, e.g. ``rsreinforce (beta = -0.1)``."""
-        return f"rsreinforce (beta = {self.beta:g})" if self.arm == "rsreinforce" else self.arm
+        return f"{self.arm} (beta = {self.beta:g})" if self.arm in BETA_ARMS else self.arm
 
     def path(self, out: Path) -> Path:
         return out / "runs" / self.env / f"{self.name}.json"
 
     def zoo_algo(self) -> str:
-        return "ppo" if self.arm == "ppo" else "rsreinforce"
+        return self.arm if self.arm in ("ppo", "rsppo") else "rsreinforce"
 
     def zoo_hyperparams(self) -> list[str]:
         """``-params`` of ``rsreinforce-zoo train``: the arm's changes to the shipped config (none for PPO)."""
@@ -150,7 +154,7 @@ def build_runs(
     envs: Sequence[str], arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int | None = None
 ) -> list[RobustRun]:
     """
-    Every run: per env, arm (``rsreinforce`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``). In
+    Every run: per env, arm (``rsreinforce`` and ``rsppo`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``). In
     seed order (every arm's seed 0 first, per env), so that an interrupted sweep has runs of every arm.
     """
     runs = []
@@ -158,7 +162,7 @@ def build_runs(
         steps = TIMESTEPS[env] if timesteps is None else timesteps
         for seed in range(seeds):
             for arm in arms:
-                for beta in betas if arm == "rsreinforce" else [0.0]:
+                for beta in betas if arm in BETA_ARMS else [0.0]:
                     runs.append(RobustRun(env, arm, float(beta), seed, steps))
     return runs
 
