@@ -1,13 +1,16 @@
 """
-What RSReinforce adds to SB3's logger: risk statistics of the returns, and, once per TensorBoard run, the "Risk"
-custom-scalars layout and the run's HParams.
+What RSReinforce and RSPPO add to SB3's logger: risk statistics of the returns, and, once per TensorBoard run, the
+"Risk" custom-scalars layout and the run's HParams.
 """
 
 from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import HParam, Logger, TensorBoardOutputFormat
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_rsreinforce.common.risk import return_statistics
 
@@ -64,3 +67,47 @@ def write_run_header(logger: Logger, hparams: dict[str, Any], written_run: str |
             metrics = dict.fromkeys(HPARAM_METRICS, 0.0)
             logger.record("hparams", HParam(hparams, metrics), exclude=("stdout", "log", "json", "csv"))
     return written_run
+
+
+class RiskLogging(OnPolicyAlgorithm):
+    """
+    The logging that both algorithms add to SB3's: at every dump, the risk statistics of the returns in the window of
+    ``rollout/ep_rew_mean`` (the Monitor's undiscounted episode returns): ``rollout/ep_rew_std``,
+    ``rollout/ep_rew_min``, ``rollout/ep_rew_cvar`` and ``rollout/ep_rew_certainty_equiv``; and once per TensorBoard
+    run, the "Risk" layout and the HParams of :meth:`risk_hparams`. Subclasses set ``beta`` and ``cvar_alpha``.
+    """
+
+    beta: float
+    cvar_alpha: float
+    _tensorboard_run: str | None = None
+
+    def risk_hparams(self) -> dict[str, Any]:
+        """:return: the run's hyperparameters, for TensorBoard's HParams tab"""
+        raise NotImplementedError
+
+    def dump_logs(self, iteration: int = 0) -> None:
+        """
+        Write the log, with the risk statistics of the returns.
+
+        :param iteration: Current logging iteration
+        """
+        assert self.ep_info_buffer is not None
+        record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
+        super().dump_logs(iteration)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        self._tensorboard_run = write_run_header(self.logger, self.risk_hparams(), self._tensorboard_run)
+        return total_timesteps, callback
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_tensorboard_run"]

@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_rsreinforce.common.checks import check_bool, check_real
 from sb3_rsreinforce.common.entropic import LOG_FLOAT32_MAX, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.maths import ExponentialWeightError
-from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
+from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
 
@@ -43,7 +43,7 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
-class RSPPO(PPO):
+class RSPPO(RiskLogging, PPO):
     """
     Risk-sensitive Proximal Policy Optimization: PPO (clip version) for the recursive entropic criterion
     ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.
@@ -143,7 +143,6 @@ class RSPPO(PPO):
             raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         gae_lambda = check_real("gae_lambda", gae_lambda, 0.0, 1.0)
-        self._tensorboard_run: str | None = None
         super().__init__(
             policy,
             env,
@@ -284,29 +283,9 @@ class RSPPO(PPO):
         if clip_range_vf is not None:
             self.logger.record("train/clip_range_vf", clip_range_vf)
 
-    def dump_logs(self, iteration: int = 0) -> None:
-        """
-        Write the log, adding the risk statistics of the returns that RSReinforce logs (``rollout/ep_rew_std``,
-        ``rollout/ep_rew_min``, ``rollout/ep_rew_cvar``, ``rollout/ep_rew_certainty_equiv``).
-
-        :param iteration: Current logging iteration
-        """
-        assert self.ep_info_buffer is not None
-        record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
-        super().dump_logs(iteration)
-
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, BaseCallback]:
-        total_timesteps, callback = super()._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
-        )
-        hparams = {
+    def risk_hparams(self) -> dict[str, Any]:
+        """:return: beta, the learning rate, the rollout and update sizes, gamma, GAE's lambda and the tilting option"""
+        return {
             "beta": self.beta,
             "learning_rate": float(self.lr_schedule(1.0)),
             "n_steps": self.n_steps,
@@ -316,11 +295,6 @@ class RSPPO(PPO):
             "gae_lambda": self.gae_lambda,
             "tilting_weight": self.tilting_weight,
         }
-        self._tensorboard_run = write_run_header(self.logger, hparams, self._tensorboard_run)
-        return total_timesteps, callback
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_tensorboard_run"]
 
     def learn(
         self: SelfRSPPO,

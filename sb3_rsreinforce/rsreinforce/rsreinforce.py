@@ -7,7 +7,6 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import obs_as_tensor
@@ -19,7 +18,7 @@ from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
 from sb3_rsreinforce.common.policies import sample_actions
 from sb3_rsreinforce.common.risk import kish_ess
-from sb3_rsreinforce.common.risk_logging import record_return_statistics, write_run_header
+from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
 
@@ -61,7 +60,7 @@ def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
 
 
-class RSReinforce(OnPolicyAlgorithm):
+class RSReinforce(RiskLogging):
     """
     Risk-sensitive REINFORCE: a Monte Carlo policy gradient for the exponential criterion
     ``J_beta = E[beta * exp(beta * R(tau))]``.
@@ -220,7 +219,6 @@ class RSReinforce(OnPolicyAlgorithm):
         self.weight_options = weight_options
         self.episode_step_cap = episode_step_cap
         self.cvar_alpha = cvar_alpha
-        self._tensorboard_run: str | None = None
 
         if _init_setup_model:
             self._setup_model()
@@ -460,41 +458,15 @@ class RSReinforce(OnPolicyAlgorithm):
         if hasattr(self.policy, "log_std"):
             self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
 
-    def dump_logs(self, iteration: int = 0) -> None:
-        """
-        Write the log, adding risk statistics of the returns in the window of ``rollout/ep_rew_mean`` (the
-        Monitor's undiscounted episode returns): ``rollout/ep_rew_std``, ``rollout/ep_rew_min``,
-        ``rollout/ep_rew_cvar`` and ``rollout/ep_rew_certainty_equiv`` (see :mod:`sb3_rsreinforce.common.risk`).
-
-        :param iteration: Current logging iteration
-        """
-        assert self.ep_info_buffer is not None
-        record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
-        super().dump_logs(iteration)
-
-    def _setup_learn(
-        self,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        reset_num_timesteps: bool = True,
-        tb_log_name: str = "run",
-        progress_bar: bool = False,
-    ) -> tuple[int, BaseCallback]:
-        total_timesteps, callback = super()._setup_learn(
-            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
-        )
-        hparams = {
+    def risk_hparams(self) -> dict[str, Any]:
+        """:return: beta, the learning rate, the batch, gamma and the weight options"""
+        return {
             "beta": self.beta,
             "learning_rate": float(self.lr_schedule(1.0)),
             "n_episodes": self.n_episodes,
             "gamma": self.gamma,
             **self.weight_options.hparams(),
         }
-        self._tensorboard_run = write_run_header(self.logger, hparams, self._tensorboard_run)
-        return total_timesteps, callback
-
-    def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_tensorboard_run"]
 
     def learn(
         self: SelfRSReinforce,
