@@ -15,7 +15,8 @@ run risky-path --seeds 10 --out "$out/risky_path"
 run robustness --env CartPole-v1 --seeds 10 --out "$out/robustness"
 run robustness --env CartPole-v1 Acrobot-v1 --seeds 10 --out "$out/robustness"
 
-# 2c. Algorithm 1 as written: one episode per update, the authors' Adam eps (1e-8), and SB3's (1e-5) beside it.
+# 2c. Algorithm 1 as written: one episode per update, the authors' Adam eps (1e-8), and SB3's (1e-5) beside it
+# (CartPole: 32 and 17 minutes; Acrobot: 68 minutes, beside other jobs).
 run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-8 \
     --arms rs reinforce reinforce_const reinforce_value --out "$out/one_episode"
 run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-5 \

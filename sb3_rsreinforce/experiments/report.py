@@ -75,6 +75,9 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
     if not curves:
         return None
     envs = sorted(curves)
+    # One colour per arm and options, the same in every panel (beta differs between envs, the arm does not).
+    arms = sorted({(key[0], *key[2:]) for env in envs for key in curves[env]} if not sweep else {()})
+    colours = {arm: f"C{index % 10}" for index, arm in enumerate(arms)}
     figure = Figure(figsize=(6.5 * len(envs), 5.5), layout="constrained")
     axes = figure.subplots(1, len(envs), squeeze=False)[0]
     for axis, env in zip(axes, envs, strict=True):
@@ -85,7 +88,9 @@ def plot_curves(rows: list[dict[str, Any]], out: Path, sweep: bool) -> Path | No
             x = np.arange(1, length + 1)
             label = f"beta = {beta:g}" if sweep else group_label(env, arm, beta, *options).split(": ", 1)[1]
             n_seeds = f"{len(seeds)} seed{'s' if len(seeds) != 1 else ''}"
-            (line,) = axis.plot(x, smoothed.mean(axis=0), label=f"{env}: {label} ({n_seeds})")
+            arm_key = (arm, *options)
+            colour = None if sweep else colours[arm_key]
+            (line,) = axis.plot(x, smoothed.mean(axis=0), label=f"{env}: {label} ({n_seeds})", color=colour)
             axis.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
         axis.set_title(f"{env}: {'risk-sensitive REINFORCE by beta' if sweep else 'arms'}")
         axis.set_xlabel("episode")
