@@ -6,7 +6,7 @@ with the shipped ``zoo_configs/rsppo.yml`` (rl_zoo3's tuned PPO settings plus be
 rl_zoo3's own ``ppo.yml``, at the env's budget. Then it evaluates the final model over ``EVAL_EPISODES`` episodes
 with deterministic actions (VecNormalize statistics included, through risk-eval's loader). Runs go through the
 experiment runner, so a rerun resumes. Prints a Markdown table (mean, IQM with its 95% bootstrap interval, and
-each seed's mean) and writes every run's result as JSON.
+each seed's mean), writes it to ``OUT/summary.md``, and with ``--json`` every run's result.
 
     python benchmarks/rsppo_learning.py --envs CartPole-v1 Pendulum-v1 --seeds 0 1 2 --workers 2 \\
         --out docs/results/rsppo/learning [--json docs/results/rsppo/learning/summary.json]
@@ -113,7 +113,9 @@ def main() -> None:
     except SweepFailed as error:
         sys.exit(f"benchmarks/rsppo_learning.py: error: {error}")
     records = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
-    print(table(records, args.envs))
+    text = table(records, args.envs)
+    print(text)
+    (args.out / "summary.md").write_text(text + "\n")
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=1))
 
