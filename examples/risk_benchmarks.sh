@@ -11,7 +11,7 @@ run risky-path --seeds 10 --out "$out/risky_path"
 
 # 2b. Robustness to perturbed physics: rsreinforce at beta -0.01, -0.1 and 0 (the library's defaults), REINFORCE
 # with a value baseline, rl_zoo3's PPO; 10 seeds each, 11 evaluation cells of 30 episodes per model.
-# CartPole-v1 (1e5 steps per run): about 40 minutes; Acrobot-v1 (5e5 steps per run): about 3 hours.
+# CartPole-v1 (1e5 steps per run): 37 minutes; Acrobot-v1 (5e5 steps per run): 76 minutes.
 run robustness --env CartPole-v1 --seeds 10 --out "$out/robustness"
 run robustness --env CartPole-v1 Acrobot-v1 --seeds 10 --out "$out/robustness"
 
