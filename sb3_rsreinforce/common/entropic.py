@@ -25,7 +25,7 @@ from sb3_rsreinforce.common.maths import FLOAT32_MAX, ExponentialWeightError
 LOG_FLOAT32_MAX = float(np.log(FLOAT32_MAX))
 
 
-def _check_exponent(exponent: np.ndarray, beta: float, what: str) -> None:
+def check_exponent(exponent: np.ndarray, beta: float, what: str) -> None:
     """:raises ExponentialWeightError: if ``exp(exponent)`` does not fit in float32"""
     if exponent.size and float(np.max(exponent)) > LOG_FLOAT32_MAX:
         raise ExponentialWeightError(
@@ -47,7 +47,7 @@ def risk_sensitive_advantage(advantages: np.ndarray, beta: float) -> np.ndarray:
     x = np.asarray(advantages, dtype=np.float64)
     if beta == 0:
         return x.copy()
-    _check_exponent(beta * x, beta, "advantage")
+    check_exponent(beta * x, beta, "advantage")
     return np.expm1(beta * x) / beta
 
 
@@ -63,7 +63,7 @@ def linex_loss(errors: np.ndarray, beta: float) -> np.ndarray:
     u = np.asarray(errors, dtype=np.float64)
     if beta == 0:
         return u**2 / 2
-    _check_exponent(beta * u, beta, "critic error")
+    check_exponent(beta * u, beta, "critic error")
     return (np.expm1(beta * u) - beta * u) / beta**2
 
 
@@ -102,5 +102,5 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
     :raises ExponentialWeightError: if a weight overflows float32
     """
     exponents = beta * np.asarray(td_sums, dtype=np.float64)
-    _check_exponent(exponents, beta, "the sum of earlier TD errors")
+    check_exponent(exponents, beta, "the sum of earlier TD errors")
     return np.exp(exponents)

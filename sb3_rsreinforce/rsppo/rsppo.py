@@ -14,8 +14,7 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.checks import check_bool, check_real
-from sb3_rsreinforce.common.entropic import LOG_FLOAT32_MAX, risk_sensitive_advantage, td_sums_before, tilting_weights
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.entropic import check_exponent, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
@@ -34,12 +33,7 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    largest = float(u.detach().max())
-    if largest > LOG_FLOAT32_MAX:
-        raise ExponentialWeightError(
-            f"beta * critic error reaches {largest:.4g} (beta = {beta:g}): exp() of it is out of float32's range. "
-            "Use a smaller |beta|, or scale the rewards (VecNormalize)."
-        )
+    check_exponent(u.detach().cpu().numpy(), beta, "critic error")
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
