@@ -16,7 +16,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sb3_rsreinforce import RSPPO
 from sb3_rsreinforce.common.entropic import linex_loss
 from sb3_rsreinforce.common.maths import ExponentialWeightError
-from sb3_rsreinforce.rsppo.rsppo import critic_loss
+from sb3_rsreinforce.rsppo.rsppo import actor_parameters, critic_loss
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 
 SMALL = {"n_steps": 64, "batch_size": 32, "n_epochs": 2, "seed": 3, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}
@@ -37,14 +37,35 @@ def test_at_beta_zero_rsppo_is_ppo_seed_for_seed():
 
 @pytest.mark.parametrize("beta", [-0.5, 0.3])
 def test_a_rollouts_advantages_are_the_risk_sensitive_transform_of_gae(beta):
-    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta; the critic's target stays."""
+    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta, standardised over the
+    whole rollout with normalize_advantage; the critic's target stays."""
     kwargs = {**SMALL, "n_epochs": 1}
-    first_ours = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, **kwargs).learn(64)
     first_theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs).learn(64)
     gae = first_theirs.rollout_buffer.advantages
-    np.testing.assert_allclose(first_ours.rollout_buffer.advantages, np.expm1(beta * gae) / beta, rtol=1e-6, atol=1e-7)
-    np.testing.assert_array_equal(first_ours.rollout_buffer.returns, first_theirs.rollout_buffer.returns)  # GAE's
-    assert not np.allclose(first_ours.rollout_buffer.advantages, gae)  # beta matters at these advantages
+    transformed = np.expm1(beta * gae) / beta
+    for normalize in (False, True):
+        env = make_vec_env(cartpole, n_envs=2, seed=1)
+        ours = RSPPO("MlpPolicy", env, beta=beta, normalize_advantage=normalize, **kwargs).learn(64).rollout_buffer
+        expected = (transformed - transformed.mean()) / (transformed.std() + 1e-8) if normalize else transformed
+        np.testing.assert_allclose(ours.advantages, expected, rtol=1e-5, atol=1e-6)
+        np.testing.assert_array_equal(ours.returns, first_theirs.rollout_buffer.returns)  # GAE's
+    assert not np.allclose(transformed, gae)  # beta matters at these advantages
+
+
+def test_max_grad_norm_clips_the_actors_gradient_alone(monkeypatch):
+    """The critic's LinEx gradient grows as exp(beta u): clipped with the actor's, one large critic error would
+    shrink the actor's step for its whole minibatch, and clipping it moves the critic off the certainty equivalent."""
+    model = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.5, **SMALL)
+    policy = model.policy
+    critic = {id(p) for module in (policy.value_net, policy.mlp_extractor.value_net) for p in module.parameters()}
+    actor = actor_parameters(policy)
+    assert critic and {id(p) for p in actor} == {id(p) for p in policy.parameters()} - critic
+    assert {id(p) for p in actor} >= {id(p) for p in policy.action_net.parameters()}
+    clipped = []
+    monkeypatch.setattr(th.nn.utils, "clip_grad_norm_", lambda params, max_norm: clipped.append((list(params), max_norm)))
+    model.learn(128)
+    assert len(clipped) == 8  # 2 rollouts x 2 epochs x 2 minibatches
+    assert all([id(p) for p in params] == [id(p) for p in actor] and max_norm == 0.5 for params, max_norm in clipped)
 
 
 def first_rollout(model: PPO) -> RolloutBuffer:
@@ -59,7 +80,14 @@ def test_the_tilting_weight_multiplies_each_steps_advantage_by_the_exponential_o
     kwargs = {**SMALL, "n_epochs": 1, "gamma": 0.97, "gae_lambda": 0.9}
     beta = -0.2
     ours = first_rollout(
-        RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, tilting_weight=True, **kwargs)
+        RSPPO(
+            "MlpPolicy",
+            make_vec_env(cartpole, n_envs=2, seed=1),
+            beta=beta,
+            tilting_weight=True,
+            normalize_advantage=False,
+            **kwargs,
+        )
     )
     theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs)
     buffer = first_rollout(theirs)  # the same rollout; recompute its TD errors from rewards and values

@@ -292,17 +292,28 @@ def test_risk_eval_loads_rl_zoo3_models_with_their_vecnormalize_statistics(ppo_b
     assert env.get_attr("length") == [2.0] and env.get_attr("polemass_length") == [pytest.approx(0.2)]
 
 
+@pytest.fixture(scope="module")
+def rsppo_trained(tmp_path_factory) -> Path:
+    """An RSPPO model trained through our zoo command from the shipped rsppo.yml (beta -0.02 here), one rollout."""
+    folder = tmp_path_factory.mktemp("rsppo")
+    args = ["--algo", "rsppo", "--env", "CartPole-v1", "-n", "256", "-f", str(folder), "--seed", "0", "--eval-freq", "-1"]
+    zoo.main(["train", *args, "-params", "beta:-0.02"])
+    return folder
+
+
 @pytest.mark.slow
-def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, tmp_path):
-    args = ["--algo", "rsreinforce", "ppo", "-f", str(trained), str(ppo_by_rl_zoo3), "--env", "CartPole-v1", "-n", "5"]
-    args += ["--perturb", "length=0.25,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
+def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_trained, tmp_path):
+    algos = ("rsreinforce", "ppo", "rsppo")
+    args = ["--algo", *algos, "-f", str(trained), str(ppo_by_rl_zoo3), str(rsppo_trained), "--env", "CartPole-v1"]
+    args += ["-n", "5", "--perturb", "length=0.25,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
     result = run_zoo("risk-eval", *args, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((tmp_path / "out" / "risk_eval.json").read_text())
     rows = {(row["model"].split(" ")[0], row["setting"]): row for row in report["results"]}
-    assert set(rows) == {(algo, s) for algo in ("rsreinforce", "ppo") for s in ("nominal", "length=0.25", "length=2")}
+    assert set(rows) == {(algo, s) for algo in algos for s in ("nominal", "length=0.25", "length=2")}
     assert all(row["report"]["n_episodes"] == 5 for row in rows.values())
     assert set(rows["rsreinforce", "nominal"]["report"]["certainty_equivalent"]) == {"-0.01"}  # the model's own beta
+    assert set(rows["rsppo", "nominal"]["report"]["certainty_equivalent"]) == {"-0.02"}
     assert rows["ppo", "length=2"]["perturbation"] == {"length": 2.0}
     nominal = rows["rsreinforce", "nominal"]["report"]
     assert f"| {nominal['mean']:.1f} |" in result.stdout  # the printed table holds the JSON's numbers

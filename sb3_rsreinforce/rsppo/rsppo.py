@@ -37,17 +37,38 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
+def actor_parameters(policy: ActorCriticPolicy) -> list[th.nn.Parameter]:
+    """
+    The policy's parameters less the critic's own (its value head, the value branch of the MLP extractor, and its
+    features extractor when not shared): what RSPPO clips with ``max_grad_norm``.
+
+    :param policy: an actor-critic policy
+    :return: the parameters, in ``policy.parameters()`` order
+    """
+    critic = [policy.value_net, policy.mlp_extractor.value_net]
+    if not policy.share_features_extractor:
+        critic.append(policy.vf_features_extractor)
+    own = {id(parameter) for module in critic for parameter in module.parameters()}
+    return [parameter for parameter in policy.parameters() if id(parameter) not in own]
+
+
 class RSPPO(RiskLogging, PPO):
     """
     Risk-sensitive Proximal Policy Optimization: PPO (clip version) for the recursive entropic criterion
     ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.
 
     After each rollout, GAE's advantage ``A`` (the ``gamma * lambda``-discounted sum of TD errors) becomes the
-    risk-sensitive advantage ``(exp(beta A) - 1) / beta``. PPO's update then runs with two changes: the clipped
+    risk-sensitive advantage ``(exp(beta A) - 1) / beta``. PPO's update then runs with these changes: the clipped
     surrogate uses those advantages, and the critic is fitted to GAE's target ``y`` by the LinEx loss
     ``2 (exp(beta u) - 1 - beta u) / beta^2`` (``u = y - V``), whose minimiser is the certainty equivalent of ``y``
     (SB3's MSE at ``beta == 0``). Only beta times a sum of TD errors, or a critic error, is exponentiated, never a
     return. ``beta == 0`` is PPO exactly (PPO's own ``train``).
+
+    Both exponentials have heavy tails: a rare bad outcome gives one large advantage and one large critic error.
+    Two per-minibatch rescalings of PPO would shrink exactly the minibatches that hold them, so RSPPO leaves them
+    out: the advantages are normalised over the whole rollout, not per minibatch, and ``max_grad_norm`` clips the
+    actor's gradient alone (clipping the critic's would move its fixed point off the certainty equivalent). With a
+    shared features extractor (CnnPolicy's default) the shared layers are clipped with the actor.
 
     Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
 
@@ -66,10 +87,12 @@ class RSPPO(RiskLogging, PPO):
     :param clip_range: Clipping parameter, it can be a function of the current progress remaining (from 1 to 0).
     :param clip_range_vf: Clipping parameter for the value function, it can be a function of the current progress
         remaining (from 1 to 0). None (default): no clipping
-    :param normalize_advantage: Whether to normalize or not the advantage
+    :param normalize_advantage: Whether to normalize or not the advantage (over the rollout, where PPO does it per
+        minibatch; PPO's way at ``beta == 0``)
     :param ent_coef: Entropy coefficient for the loss calculation
     :param vf_coef: Value function coefficient for the loss calculation
-    :param max_grad_norm: The maximum value for the gradient clipping
+    :param max_grad_norm: The maximum value for the gradient clipping (of the actor's gradient alone, where PPO
+        clips actor and critic together; PPO's way at ``beta == 0``)
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE) instead of action noise exploration
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE; -1: only at the beginning of the
         rollout
@@ -171,7 +194,8 @@ class RSPPO(RiskLogging, PPO):
     ) -> bool:
         """
         Collect a rollout as PPO does (with GAE), then make its advantages risk-sensitive,
-        ``A <- (exp(beta A) - 1) / beta``; the critic's targets stay GAE's. Callbacks' ``on_rollout_end`` sees GAE's
+        ``A <- (exp(beta A) - 1) / beta`` (times the tilting weights if asked), and with ``normalize_advantage``
+        standardise them over the rollout; the critic's targets stay GAE's. Callbacks' ``on_rollout_end`` sees GAE's
         advantages, before the change.
 
         :raises ExponentialWeightError: if ``exp(beta A)`` overflows float32 (a smaller ``|beta|``, or normalised
@@ -183,6 +207,8 @@ class RSPPO(RiskLogging, PPO):
             advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
             if self.tilting_weight:
                 advantages *= self._tilting_weights(rollout_buffer)
+            if self.normalize_advantage:  # over the rollout: a rare large advantage must not shrink its minibatch's step
+                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
             rollout_buffer.advantages = advantages.astype(np.float32)
         return collected
 
@@ -207,6 +233,7 @@ class RSPPO(RiskLogging, PPO):
         if self.beta == 0:
             super().train()
             return
+        actor = actor_parameters(self.policy)
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
@@ -225,9 +252,7 @@ class RSPPO(RiskLogging, PPO):
                     actions = rollout_data.actions.long().flatten()
                 values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
                 values = values.flatten()
-                advantages = rollout_data.advantages
-                if self.normalize_advantage and len(advantages) > 1:
-                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                advantages = rollout_data.advantages  # normalised over the rollout already
                 # The clipped surrogate, on the risk-sensitive advantages
                 ratio = th.exp(log_prob - rollout_data.old_log_prob)
                 policy_loss_1 = advantages * ratio
@@ -257,7 +282,7 @@ class RSPPO(RiskLogging, PPO):
                     break
                 self.policy.optimizer.zero_grad()
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                th.nn.utils.clip_grad_norm_(actor, self.max_grad_norm)  # the critic's LinEx gradient is not clipped
                 self.policy.optimizer.step()
             self._n_updates += 1
             if not continue_training:
