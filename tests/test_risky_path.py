@@ -50,3 +50,11 @@ def test_the_exact_value_of_a_trained_policy_is_its_truncated_certainty_equivale
     _, safe = grid_dp.solve(env, -0.3)
     value = grid_dp.policy_value(env, safe, -0.3, horizon=env.max_steps)[env.start]
     assert value == pytest.approx(grid_dp.solve(env, -0.3)[0][env.start], abs=1e-6)  # 6 steps: 30 cut almost nothing
+
+
+@pytest.mark.parametrize(("arm", "tilted"), [("rsppo", False), ("rsppo_tilt", True)])
+def test_the_rsppo_arms_build_rsppo_at_gamma_one_with_and_without_the_tilting_weight(arm, tilted):
+    from sb3_rsreinforce import RSPPO
+
+    model = RSPPO("MlpPolicy", SlipperyGridEnv(), device="cpu", **risky_path.PathRun(arm, -0.3, 0).kwargs())
+    assert (model.beta, model.gamma, model.tilting_weight) == (-0.3, 1.0, tilted)

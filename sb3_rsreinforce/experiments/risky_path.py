@@ -14,7 +14,8 @@ then measures:
 
 Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta * exp(beta * R_t)``), ``centred``
 (``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline); and ``rsppo``
-(:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion).
+(:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion), and ``rsppo_tilt``
+(the same with ``tilting_weight=True``, the exact gradient's factor).
 """
 
 import time
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 DEFAULT_ARMS = ("raw", "centred", "value")
-ARMS = (*DEFAULT_ARMS, "rsppo")
+ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt")
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
 ENV_KWARGS: dict[str, Any] = {"max_steps": 30}
 """The default layout, slip and rewards; episodes truncated at 30 steps (the DP's routes take 4 and 6)."""
@@ -58,6 +59,7 @@ class PathRun:
             "centred": {"baseline": self.beta},
             "value": {"baseline": "value"},
             "rsppo": {"gamma": 1.0},
+            "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
         }
         return {"beta": self.beta, **arm[self.arm]}
 
@@ -94,7 +96,7 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
 
     th.set_num_threads(1)
     start = time.perf_counter()
-    algorithm = RSPPO if run.arm == "rsppo" else RSReinforce
+    algorithm = RSPPO if run.arm.startswith("rsppo") else RSReinforce
     model = algorithm("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
     model.learn(run.timesteps)
     grid = SlipperyGridEnv(**ENV_KWARGS)
