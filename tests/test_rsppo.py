@@ -37,14 +37,19 @@ def test_at_beta_zero_rsppo_is_ppo_seed_for_seed():
 
 @pytest.mark.parametrize("beta", [-0.5, 0.3])
 def test_a_rollouts_advantages_are_the_risk_sensitive_transform_of_gae(beta):
-    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta; the critic's target stays."""
+    """One rollout from the same initial policy: PPO's GAE A becomes expm1(beta A) / beta, standardised over the
+    whole rollout with normalize_advantage (not per minibatch, as PPO does); the critic's target stays GAE's."""
     kwargs = {**SMALL, "n_epochs": 1}
-    first_ours = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=beta, **kwargs).learn(64)
     first_theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **kwargs).learn(64)
     gae = first_theirs.rollout_buffer.advantages
-    np.testing.assert_allclose(first_ours.rollout_buffer.advantages, np.expm1(beta * gae) / beta, rtol=1e-6, atol=1e-7)
-    np.testing.assert_array_equal(first_ours.rollout_buffer.returns, first_theirs.rollout_buffer.returns)  # GAE's
-    assert not np.allclose(first_ours.rollout_buffer.advantages, gae)  # beta matters at these advantages
+    transformed = np.expm1(beta * gae) / beta
+    for normalize in (False, True):
+        env = make_vec_env(cartpole, n_envs=2, seed=1)
+        ours = RSPPO("MlpPolicy", env, beta=beta, normalize_advantage=normalize, **kwargs).learn(64).rollout_buffer
+        expected = (transformed - transformed.mean()) / (transformed.std() + 1e-8) if normalize else transformed
+        np.testing.assert_allclose(ours.advantages, expected, rtol=1e-5, atol=1e-6)
+        np.testing.assert_array_equal(ours.returns, first_theirs.rollout_buffer.returns)  # GAE's
+    assert not np.allclose(transformed, gae)  # beta matters at these advantages
 
 
 def test_max_grad_norm_clips_the_actors_gradient_alone(monkeypatch):

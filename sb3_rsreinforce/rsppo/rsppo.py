@@ -64,11 +64,12 @@ class RSPPO(RiskLogging, PPO):
     (SB3's MSE at ``beta == 0``). Only beta times a sum of TD errors, or a critic error, is exponentiated, never a
     return. ``beta == 0`` is PPO exactly (PPO's own ``train``).
 
-    ``max_grad_norm`` clips the actor's gradient alone, where PPO clips the actor's and the critic's together. The
-    LinEx gradient grows as ``exp(beta u)``: a rare bad outcome gives one large critic error, and clipping per
-    minibatch would move the critic's fixed point off the certainty equivalent, toward the median outcome (and, clipped
-    together, shrink the actor's step for that minibatch). With a shared features extractor (CnnPolicy's default)
-    the shared layers are clipped with the actor.
+    Both exponentials have heavy tails at ``beta < 0``: a rare bad outcome gives one large advantage and one large
+    critic error. Two of PPO's per-minibatch rescalings would shrink exactly the minibatches that hold them, so for
+    ``beta != 0`` RSPPO leaves them out. The advantages are standardised over the whole rollout, not per minibatch.
+    ``max_grad_norm`` clips the actor's gradient alone: clipping the critic's LinEx gradient per minibatch would move
+    its fixed point off the certainty equivalent, toward the median outcome. With a shared features extractor
+    (CnnPolicy's default) the shared layers are clipped with the actor.
 
     Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
 
@@ -87,7 +88,8 @@ class RSPPO(RiskLogging, PPO):
     :param clip_range: Clipping parameter, it can be a function of the current progress remaining (from 1 to 0).
     :param clip_range_vf: Clipping parameter for the value function, it can be a function of the current progress
         remaining (from 1 to 0). None (default): no clipping
-    :param normalize_advantage: Whether to normalize or not the advantage
+    :param normalize_advantage: Whether to normalize or not the advantage (over the whole rollout, where PPO
+        normalises each minibatch; PPO's way at ``beta == 0``)
     :param ent_coef: Entropy coefficient for the loss calculation
     :param vf_coef: Value function coefficient for the loss calculation
     :param max_grad_norm: The maximum value for the gradient clipping (of the actor's gradient alone, where PPO
@@ -193,8 +195,9 @@ class RSPPO(RiskLogging, PPO):
     ) -> bool:
         """
         Collect a rollout as PPO does (with GAE), then make its advantages risk-sensitive,
-        ``A <- (exp(beta A) - 1) / beta`` (times the tilting weights if asked); the critic's targets stay GAE's.
-        Callbacks' ``on_rollout_end`` sees GAE's advantages, before the change.
+        ``A <- (exp(beta A) - 1) / beta`` (times the tilting weights if asked), and with ``normalize_advantage``
+        standardise them over the whole rollout; the critic's targets stay GAE's. Callbacks' ``on_rollout_end`` sees
+        GAE's advantages, before the change.
 
         :raises ExponentialWeightError: if ``exp(beta A)`` overflows float32 (a smaller ``|beta|``, or normalised
             rewards, fixes it)
@@ -205,6 +208,8 @@ class RSPPO(RiskLogging, PPO):
             advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
             if self.tilting_weight:
                 advantages *= self._tilting_weights(rollout_buffer)
+            if self.normalize_advantage:  # over the rollout: a rare large advantage must not shrink its minibatch's step
+                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
             rollout_buffer.advantages = advantages.astype(np.float32)
         return collected
 
@@ -248,9 +253,7 @@ class RSPPO(RiskLogging, PPO):
                     actions = rollout_data.actions.long().flatten()
                 values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
                 values = values.flatten()
-                advantages = rollout_data.advantages
-                if self.normalize_advantage and len(advantages) > 1:
-                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+                advantages = rollout_data.advantages  # standardised over the rollout already
                 # The clipped surrogate, on the risk-sensitive advantages
                 ratio = th.exp(log_prob - rollout_data.old_log_prob)
                 policy_loss_1 = advantages * ratio
