@@ -58,3 +58,5 @@ def test_the_rsppo_arms_build_rsppo_at_gamma_one_with_and_without_the_tilting_we
 
     model = RSPPO("MlpPolicy", SlipperyGridEnv(), device="cpu", **risky_path.PathRun(arm, -0.3, 0).kwargs())
     assert (model.beta, model.gamma, model.tilting_weight) == (-0.3, 1.0, tilted)
+    # at beta 0 the tilting weight is 1: the tilted arm would repeat rsppo's runs
+    assert [run.beta for run in risky_path.build_runs([arm], [0.0, -0.3], seeds=1)] == ([-0.3] if tilted else [0.0, -0.3])

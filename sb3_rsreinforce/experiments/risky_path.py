@@ -135,12 +135,13 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
 
 
 def build_runs(arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int = TIMESTEPS) -> list[PathRun]:
-    """Every run: per arm, beta and seed (``centred`` at beta 0 is ``raw``, so it is left out)."""
+    """Every run: per arm, beta and seed (at beta 0, ``centred`` is ``raw`` and ``rsppo_tilt`` is ``rsppo``, so they
+    are left out)."""
     return [
         PathRun(arm, float(beta), seed, timesteps)
         for arm in arms
         for beta in betas
-        if not (arm == "centred" and beta == 0)
+        if not (arm in ("centred", "rsppo_tilt") and beta == 0)
         for seed in range(seeds)
     ]
 
