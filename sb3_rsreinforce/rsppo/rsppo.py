@@ -33,7 +33,7 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    check_exponent(u.detach().cpu().numpy(), beta, "critic error")
+    check_exponent(u.detach().max().cpu().numpy(), beta, "critic error")  # one number leaves the device, not the batch
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
