@@ -66,6 +66,23 @@ def test_max_grad_norm_clips_the_actors_gradient_alone(monkeypatch):
     model.learn(128)
     assert len(clipped) == 8  # 2 rollouts x 2 epochs x 2 minibatches
     assert all([id(p) for p in params] == [id(p) for p in actor] and max_norm == 0.5 for params, max_norm in clipped)
+    clipped.clear()
+    RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.5, minibatch_rescaling=True, **SMALL).learn(128)
+    assert len(clipped) == 8 and all(len(params) == len(list(policy.parameters())) > len(actor) for params, _ in clipped)
+
+
+def test_with_minibatch_rescaling_a_tiny_beta_tracks_ppo():
+    """PPO's two rescalings kept, RSPPO is continuous in beta at 0: at beta = 1e-6 (beta * A ~ 1e-5) its parameters
+    stay within 1e-4 of PPO's, seed for seed. Without the option the rescalings differ, and so do the parameters."""
+    theirs = PPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), **SMALL).learn(512)
+    for rescaling, close in ((True, True), (False, False)):
+        env = make_vec_env(cartpole, n_envs=2, seed=1)
+        ours = RSPPO("MlpPolicy", env, beta=1e-6, minibatch_rescaling=rescaling, **SMALL).learn(512)
+        gap = max(
+            (mine - reference).abs().max().item()
+            for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True)
+        )
+        assert (gap < 1e-4) == close, (rescaling, gap)
 
 
 def first_rollout(model: PPO) -> RolloutBuffer:
@@ -171,6 +188,7 @@ def test_advantages_whose_exponential_overflows_raise_a_clear_error():
         ({"gamma": -0.1}, ValueError, "gamma must be in"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
         ({"tilting_weight": "yes"}, TypeError, "tilting_weight must be"),
+        ({"minibatch_rescaling": 1}, TypeError, "minibatch_rescaling must be"),
     ],
 )
 def test_bad_arguments_are_refused_at_construction(kwargs, error, message):

@@ -182,6 +182,7 @@ def test_every_rsppo_entry_builds_an_rsppo_model_through_the_zoo_from_the_shippe
     zoo.main(["train", "--algo", "rsppo", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
     model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rsppo.yml").read_text())[env_id]
     assert type(model) is RSPPO and model.beta == entry["beta"] and model.beta < 0
+    assert model.minibatch_rescaling is entry.get("minibatch_rescaling", False)
     assert (model.n_steps, model.gamma, model.gae_lambda, model.n_epochs) == (
         entry["n_steps"], entry["gamma"], entry["gae_lambda"], entry["n_epochs"]
     )  # fmt: skip

@@ -29,7 +29,9 @@ Acrobot-v1:
   n_epochs: 4
   ent_coef: 0.0
 
-# Rewards of hundreds at landing or crashing: a smaller |beta|.
+# Rewards of hundreds at landing or crashing: a smaller |beta|. At beta * A of order 0.1 the tails are light, and
+# PPO's per-minibatch rescalings (minibatch_rescaling), which these settings were tuned with, are kept: without them
+# RSPPO fell short of PPO here (see the RSPPO page).
 LunarLander-v3:
   n_envs: 16
   n_timesteps: !!float 1e6
@@ -41,6 +43,7 @@ LunarLander-v3:
   gamma: 0.999
   n_epochs: 4
   ent_coef: 0.01
+  minibatch_rescaling: True
 
 Pendulum-v1:
   n_envs: 4

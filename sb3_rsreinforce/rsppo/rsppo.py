@@ -69,7 +69,8 @@ class RSPPO(RiskLogging, PPO):
     ``beta != 0`` RSPPO leaves them out. The advantages are standardised over the whole rollout, not per minibatch.
     ``max_grad_norm`` clips the actor's gradient alone: clipping the critic's LinEx gradient per minibatch would move
     its fixed point off the certainty equivalent, toward the median outcome. With a shared features extractor
-    (CnnPolicy's default) the shared layers are clipped with the actor.
+    (CnnPolicy's default) the shared layers are clipped with the actor. ``minibatch_rescaling=True`` keeps PPO's
+    two rescalings: at a small ``|beta * A|`` the tails are light, and settings tuned for PPO assume them.
 
     Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
 
@@ -89,11 +90,11 @@ class RSPPO(RiskLogging, PPO):
     :param clip_range_vf: Clipping parameter for the value function, it can be a function of the current progress
         remaining (from 1 to 0). None (default): no clipping
     :param normalize_advantage: Whether to normalize or not the advantage (over the whole rollout, where PPO
-        normalises each minibatch; PPO's way at ``beta == 0``)
+        normalises each minibatch; PPO's way at ``beta == 0`` or with ``minibatch_rescaling``)
     :param ent_coef: Entropy coefficient for the loss calculation
     :param vf_coef: Value function coefficient for the loss calculation
     :param max_grad_norm: The maximum value for the gradient clipping (of the actor's gradient alone, where PPO
-        clips actor and critic together; PPO's way at ``beta == 0``)
+        clips actor and critic together; PPO's way at ``beta == 0`` or with ``minibatch_rescaling``)
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE) instead of action noise exploration
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE; -1: only at the beginning of the
         rollout
@@ -103,6 +104,9 @@ class RSPPO(RiskLogging, PPO):
     :param tilting_weight: Multiply step t's advantage by the tilting weight ``exp(beta sum_{k<t} delta_k)`` (the sum
         over its episode's earlier steps, carried across rollouts), the factor that the exact gradient of ``V(s_0)``
         has and PPO's form drops (as PPO drops ``gamma^t``). Off by default: its effect is measured in the docs
+    :param minibatch_rescaling: Rescale each minibatch as PPO does: standardise its advantages (with
+        ``normalize_advantage``), and clip the actor's and the critic's gradients together with ``max_grad_norm``.
+        Off (default): the rollout's advantages are standardised together, and the actor's gradient is clipped alone
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
         returns in the statistics window, in (0, 1]
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
@@ -144,6 +148,7 @@ class RSPPO(RiskLogging, PPO):
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         target_kl: float | None = None,
         tilting_weight: bool = False,
+        minibatch_rescaling: bool = False,
         cvar_alpha: float = 0.1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -155,6 +160,7 @@ class RSPPO(RiskLogging, PPO):
     ):
         self.beta = check_real("beta", beta)
         self.tilting_weight = check_bool("tilting_weight", tilting_weight)
+        self.minibatch_rescaling = check_bool("minibatch_rescaling", minibatch_rescaling)
         self._td_sums: np.ndarray | None = None  # per env: the sum of TD errors of its running episode so far
         self.cvar_alpha = check_real("cvar_alpha", cvar_alpha)
         if not 0 < self.cvar_alpha <= 1:
@@ -196,8 +202,8 @@ class RSPPO(RiskLogging, PPO):
         """
         Collect a rollout as PPO does (with GAE), then make its advantages risk-sensitive,
         ``A <- (exp(beta A) - 1) / beta`` (times the tilting weights if asked), and with ``normalize_advantage``
-        standardise them over the whole rollout; the critic's targets stay GAE's. Callbacks' ``on_rollout_end`` sees
-        GAE's advantages, before the change.
+        standardise them over the whole rollout (unless ``minibatch_rescaling``); the critic's targets stay GAE's.
+        Callbacks' ``on_rollout_end`` sees GAE's advantages, before the change.
 
         :raises ExponentialWeightError: if ``exp(beta A)`` overflows float32 (a smaller ``|beta|``, or normalised
             rewards, fixes it)
@@ -208,7 +214,7 @@ class RSPPO(RiskLogging, PPO):
             advantages = risk_sensitive_advantage(rollout_buffer.advantages, self.beta)
             if self.tilting_weight:
                 advantages *= self._tilting_weights(rollout_buffer)
-            if self.normalize_advantage:  # over the rollout: a rare large advantage must not shrink its minibatch's step
+            if self.normalize_advantage and not self.minibatch_rescaling:  # a rare large advantage keeps its step
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
             rollout_buffer.advantages = advantages.astype(np.float32)
         return collected
@@ -234,7 +240,7 @@ class RSPPO(RiskLogging, PPO):
         if self.beta == 0:
             super().train()
             return
-        actor = actor_parameters(self.policy)
+        clipped = list(self.policy.parameters()) if self.minibatch_rescaling else actor_parameters(self.policy)
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
@@ -253,7 +259,9 @@ class RSPPO(RiskLogging, PPO):
                     actions = rollout_data.actions.long().flatten()
                 values, log_prob, entropy = self.policy.evaluate_actions(rollout_data.observations, actions)
                 values = values.flatten()
-                advantages = rollout_data.advantages  # standardised over the rollout already
+                advantages = rollout_data.advantages  # standardised over the rollout already, unless minibatch_rescaling
+                if self.minibatch_rescaling and self.normalize_advantage and len(advantages) > 1:
+                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
                 # The clipped surrogate, on the risk-sensitive advantages
                 ratio = th.exp(log_prob - rollout_data.old_log_prob)
                 policy_loss_1 = advantages * ratio
@@ -283,7 +291,7 @@ class RSPPO(RiskLogging, PPO):
                     break
                 self.policy.optimizer.zero_grad()
                 loss.backward()
-                th.nn.utils.clip_grad_norm_(actor, self.max_grad_norm)  # the critic's LinEx gradient is not clipped
+                th.nn.utils.clip_grad_norm_(clipped, self.max_grad_norm)  # by default the actor's gradient alone
                 self.policy.optimizer.step()
             self._n_updates += 1
             if not continue_training:
@@ -304,7 +312,7 @@ class RSPPO(RiskLogging, PPO):
             self.logger.record("train/clip_range_vf", clip_range_vf)
 
     def risk_hparams(self) -> dict[str, Any]:
-        """:return: beta, the learning rate, the rollout and update sizes, gamma, GAE's lambda and the tilting option"""
+        """:return: beta, the learning rate, the rollout and update sizes, gamma, GAE's lambda and the two options"""
         return {
             "beta": self.beta,
             "learning_rate": float(self.lr_schedule(1.0)),
@@ -314,6 +322,7 @@ class RSPPO(RiskLogging, PPO):
             "gamma": self.gamma,
             "gae_lambda": self.gae_lambda,
             "tilting_weight": self.tilting_weight,
+            "minibatch_rescaling": self.minibatch_rescaling,
         }
 
     def learn(
