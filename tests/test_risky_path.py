@@ -52,11 +52,14 @@ def test_the_exact_value_of_a_trained_policy_is_its_truncated_certainty_equivale
     assert value == pytest.approx(grid_dp.solve(env, -0.3)[0][env.start], abs=1e-6)  # 6 steps: 30 cut almost nothing
 
 
-@pytest.mark.parametrize(("arm", "tilted"), [("rsppo", False), ("rsppo_tilt", True)])
-def test_the_rsppo_arms_build_rsppo_at_gamma_one_with_and_without_the_tilting_weight(arm, tilted):
+@pytest.mark.parametrize(
+    ("arm", "tilted", "minibatch"), [("rsppo", False, False), ("rsppo_tilt", True, False), ("rsppo_minibatch", False, True)]
+)
+def test_the_rsppo_arms_build_rsppo_at_gamma_one_with_their_options(arm, tilted, minibatch):
     from sb3_rsreinforce import RSPPO
 
     model = RSPPO("MlpPolicy", SlipperyGridEnv(), device="cpu", **risky_path.PathRun(arm, -0.3, 0).kwargs())
-    assert (model.beta, model.gamma, model.tilting_weight) == (-0.3, 1.0, tilted)
-    # at beta 0 the tilting weight is 1: the tilted arm would repeat rsppo's runs
-    assert [run.beta for run in risky_path.build_runs([arm], [0.0, -0.3], seeds=1)] == ([-0.3] if tilted else [0.0, -0.3])
+    assert (model.beta, model.gamma, model.tilting_weight, model.minibatch_rescaling) == (-0.3, 1.0, tilted, minibatch)
+    # at beta 0 both options change nothing (the tilting weight is 1, and PPO.train runs): rsppo's runs again
+    expected = [0.0, -0.3] if arm == "rsppo" else [-0.3]
+    assert [run.beta for run in risky_path.build_runs([arm], [0.0, -0.3], seeds=1)] == expected

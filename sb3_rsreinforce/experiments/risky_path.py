@@ -14,8 +14,9 @@ then measures:
 
 Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta * exp(beta * R_t)``), ``centred``
 (``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline); and ``rsppo``
-(:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion), and ``rsppo_tilt``
-(the same with ``tilting_weight=True``, the exact gradient's factor).
+(:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion), ``rsppo_tilt``
+(the same with ``tilting_weight=True``, the exact gradient's factor) and ``rsppo_minibatch`` (the same with
+``minibatch_rescaling=True``, PPO's per-minibatch rescalings).
 """
 
 import time
@@ -27,7 +28,9 @@ from typing import Any
 import numpy as np
 
 DEFAULT_ARMS = ("raw", "centred", "value")
-ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt")
+ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch")
+SAME_AT_BETA_ZERO = ("centred", "rsppo_tilt", "rsppo_minibatch")
+"""Arms that are another arm's runs at beta 0 (``raw``'s, or ``rsppo``'s, which runs ``PPO.train`` there)."""
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
 ENV_KWARGS: dict[str, Any] = {"max_steps": 30}
 """The default layout, slip and rewards; episodes truncated at 30 steps (the DP's routes take 4 and 6)."""
@@ -60,6 +63,7 @@ class PathRun:
             "value": {"baseline": "value"},
             "rsppo": {"gamma": 1.0},
             "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
+            "rsppo_minibatch": {"gamma": 1.0, "minibatch_rescaling": True},
         }
         return {"beta": self.beta, **arm[self.arm]}
 
@@ -135,13 +139,12 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
 
 
 def build_runs(arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int = TIMESTEPS) -> list[PathRun]:
-    """Every run: per arm, beta and seed (at beta 0, ``centred`` is ``raw`` and ``rsppo_tilt`` is ``rsppo``, so they
-    are left out)."""
+    """Every run: per arm, beta and seed (the arms of ``SAME_AT_BETA_ZERO`` are left out at beta 0)."""
     return [
         PathRun(arm, float(beta), seed, timesteps)
         for arm in arms
         for beta in betas
-        if not (arm in ("centred", "rsppo_tilt") and beta == 0)
+        if not (arm in SAME_AT_BETA_ZERO and beta == 0)
         for seed in range(seeds)
     ]
 
