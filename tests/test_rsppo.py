@@ -52,9 +52,10 @@ def test_a_rollouts_advantages_are_the_risk_sensitive_transform_of_gae(beta):
     assert not np.allclose(transformed, gae)  # beta matters at these advantages
 
 
-def test_max_grad_norm_clips_the_actors_gradient_alone(monkeypatch):
+def test_max_grad_norm_clips_the_actors_gradient_alone_unless_minibatch_rescaling(monkeypatch):
     """The critic's LinEx gradient grows as exp(beta u): clipped with the actor's, one large critic error would
-    shrink the actor's step for its whole minibatch, and clipping it moves the critic off the certainty equivalent."""
+    shrink the actor's step for its whole minibatch, and clipping it moves the critic off the certainty equivalent.
+    minibatch_rescaling=True clips every parameter together, as PPO does."""
     model = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.5, **SMALL)
     policy = model.policy
     critic = {id(p) for module in (policy.value_net, policy.mlp_extractor.value_net) for p in module.parameters()}

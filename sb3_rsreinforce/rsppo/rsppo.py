@@ -72,7 +72,8 @@ class RSPPO(RiskLogging, PPO):
     (CnnPolicy's default) the shared layers are clipped with the actor. ``minibatch_rescaling=True`` keeps PPO's
     two rescalings: at a small ``|beta * A|`` the tails are light, and settings tuned for PPO assume them.
 
-    Every parameter but ``beta`` and ``cvar_alpha`` is PPO's (see SB3's PPO for its paper and code).
+    Every parameter but ``beta``, ``tilting_weight``, ``minibatch_rescaling`` and ``cvar_alpha`` is PPO's (see SB3's
+    PPO for its paper and code).
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
