@@ -233,16 +233,17 @@ def plot(summary: dict[str, Any], switch: float, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(1, 3, figsize=(14, 4), sharex=True, layout="constrained")
-    for arm in ARMS:
+    drawn = [arm for arm in ARMS if any(row["arm"] == arm for row in summary.values())]
+    for order, arm in enumerate(drawn):
         rows = sorted((row for row in summary.values() if row["arm"] == arm), key=lambda row: row["beta"])
-        if not rows:
-            continue
         betas = [row["beta"] for row in rows]
-        (line,) = axes[0].plot(betas, [row["matches_dp"] / row["seeds"] for row in rows], marker="o", label=arm)
+        # each arm drawn thinner than the one before, so that equal values leave the earlier arm visible around it
+        style = {"marker": "o", "markersize": max(9 - 2 * order, 3), "linewidth": max(3 - 0.75 * order, 1)}
+        (line,) = axes[0].plot(betas, [row["matches_dp"] / row["seeds"] for row in rows], label=arm, **style)
         for axis, metric in ((axes[1], "regret"), (axes[2], "hazard_rate")):
             values = np.array([[row[metric]["iqm"], row[metric]["ci_low"], row[metric]["ci_high"]] for row in rows])
             error = [values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]]
-            axis.errorbar(betas, values[:, 0], yerr=error, marker="o", capsize=3, color=line.get_color())
+            axis.errorbar(betas, values[:, 0], yerr=error, capsize=3, elinewidth=1, color=line.get_color(), **style)
     titles = ("learned route = DP route", "regret (DP CE - trained CE)", "hazard rate (sampled actions)")
     ylabels = ("fraction of seeds", "certainty equivalent, return units", "falls per episode")
     for axis, title, ylabel in zip(axes, titles, ylabels, strict=True):
