@@ -68,8 +68,11 @@ def test_max_grad_norm_clips_the_actors_gradient_alone_unless_minibatch_rescalin
     assert len(clipped) == 8  # 2 rollouts x 2 epochs x 2 minibatches
     assert all([id(p) for p in params] == [id(p) for p in actor] and max_norm == 0.5 for params, max_norm in clipped)
     clipped.clear()
-    RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.5, minibatch_rescaling=True, **SMALL).learn(128)
-    assert len(clipped) == 8 and all(len(params) == len(list(policy.parameters())) > len(actor) for params, _ in clipped)
+    joint = RSPPO("MlpPolicy", make_vec_env(cartpole, n_envs=2, seed=1), beta=-0.5, minibatch_rescaling=True, **SMALL)
+    everything = [id(p) for p in joint.policy.parameters()]
+    assert len(everything) > len(actor)
+    joint.learn(128)
+    assert len(clipped) == 8 and all([id(p) for p in params] == everything and max_norm == 0.5 for params, max_norm in clipped)
 
 
 def test_with_minibatch_rescaling_a_tiny_beta_tracks_ppo():
