@@ -61,3 +61,34 @@ def test_dict_observations_keep_their_dtypes():
     batch = buffer.get()
     assert batch.observations["image"].dtype == th.uint8 and batch.observations["cue"].tolist() == [[2]]
     assert batch.actions.shape == (1, 2) and float(batch.weights[0]) == pytest.approx(-0.1 * np.expm1(-0.1))  # centred
+
+
+def test_sb3_names_are_views_of_the_stored_steps_in_sb3s_layout():
+    buffer = EpisodeRolloutBuffer(spaces.Box(-9, 9, (2,)), spaces.Discrete(2), n_envs=2, initial_capacity=2)
+    fill(buffer)  # grown to 8 rows; 5 stored
+    assert buffer.size() == 5
+    assert buffer.observations.shape == (5, 2, 2) and buffer.actions.shape == (5, 2, 1) and buffer.rewards.shape == (5, 2)
+    np.testing.assert_array_equal(buffer.observations[:, 1, 0], [0, 1, 2, 3, 4])  # (time, env), as RolloutBuffer
+    np.testing.assert_array_equal(buffer.actions[:, 0, 0], [0, 1, 0, 1, 0])
+    np.testing.assert_array_equal(buffer.rewards[:, 1], [0, 10, 20, 30, 40])
+    assert np.shares_memory(buffer.actions, buffer._actions)  # views, not copies
+    # Each env starts afresh at step 0; then a step follows a done.
+    np.testing.assert_array_equal(buffer.episode_starts, [[1, 1], [0, 0], [1, 0], [0, 1], [0, 0]])
+    np.testing.assert_array_equal(buffer.recorded, [[1, 1], [1, 1], [0, 1], [0, 1], [0, 1]])
+    with pytest.raises(RuntimeError, match="compute_returns_and_weights"):
+        _ = buffer.returns
+    buffer.compute_returns_and_weights(gamma=0.5, beta=0.0)
+    returns = buffer.returns
+    np.testing.assert_allclose(returns[:, 0], [1.5, 1.0, np.nan, np.nan, np.nan])  # env 0's steps 2-4: not in the batch
+    np.testing.assert_allclose(returns[:, 1], [10.0, 20.0, 20.0, 50.0, 40.0])
+    buffer.reset()
+    assert buffer.actions.shape == (0, 2, 1) and buffer.episode_starts.shape == (0, 2)
+
+
+def test_dict_observations_read_back_per_key():
+    space = spaces.Dict({"a": spaces.Box(-1, 1, (3,)), "b": spaces.Discrete(4)})
+    buffer = EpisodeRolloutBuffer(space, spaces.Discrete(2), n_envs=1)
+    buffer.add({"a": np.ones((1, 3)), "b": np.array([2])}, np.array([1]), np.array([1.0]), np.array([True]), np.array([True]))
+    observations = buffer.observations
+    assert isinstance(observations, dict) and observations["a"].shape == (1, 1, 3)
+    assert observations["b"][0, 0] == 2

@@ -4,6 +4,7 @@ import json
 import warnings
 import zipfile
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -126,3 +127,34 @@ def test_weight_options_given_to_load_or_stored_by_version_0_1_are_kept(tmp_path
     loaded = RSReinforce.load(old)
     assert loaded.weight_options == WeightOptions("episode", "value", True, "step", True)
     assert "estimator" not in loaded.__dict__
+
+
+class StoreActions(gym.Wrapper):
+    """The actions the env was given (SB3's ``StoreActionEnvWrapper`` of its sde tests)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.actions: list[np.ndarray] = []
+
+    def step(self, action):
+        self.actions.append(action)
+        return super().step(action)
+
+
+@pytest.mark.parametrize("squash_output", [False, True])
+@pytest.mark.parametrize("use_expln", [False, True])
+def test_state_dependent_noise_stores_actions_inside_the_bounds(use_expln, squash_output):
+    # SB3's test_sde.py::test_state_dependent_noise, which reads model.rollout_buffer.actions.
+    policy_kwargs = {"log_std_init": -2, "use_expln": use_expln, "net_arch": [64], "squash_output": squash_output}
+    env = StoreActions(gym.make("Pendulum-v1", max_episode_steps=50))
+    model = RSReinforce("MlpPolicy", env, n_episodes=2, use_sde=True, seed=1, policy_kwargs=policy_kwargs)
+    model.learn(total_timesteps=100)
+    actions = model.rollout_buffer.actions
+    assert actions.shape == (100, 1, 1) and len(env.actions) == 100
+    assert (actions <= model.action_space.high).all() and (actions >= model.action_space.low).all()
+    if squash_output:  # stored scaled to [-1, 1], given to the env unscaled to [-2, 2]
+        assert np.abs(actions).max() <= 1.0
+        np.testing.assert_allclose(np.concatenate(env.actions), 2.0 * actions.reshape(-1), atol=1e-6)
+    else:  # stored as sampled, given to the env clipped to the bounds
+        np.testing.assert_allclose(np.concatenate(env.actions), np.clip(actions.reshape(-1), -2, 2), atol=1e-6)
+    model.policy.reset_noise()

@@ -60,6 +60,13 @@ class EpisodeRolloutBuffer:
     :class:`EpisodeBatch` with the returns and exponential weights of every step
     (see :mod:`sb3_rsreinforce.common.maths`); :meth:`get` returns it.
 
+    SB3's ``RolloutBuffer`` names read the stored steps in its layout, ``(steps, n_envs, ...)``, as SB3's tests and
+    users' callbacks do: ``observations``, ``actions`` (as sampled: scaled to [-1, 1] with ``squash_output``),
+    ``rewards`` and ``episode_starts`` are views of the rollout's rows, ``recorded`` says which of their steps are
+    in the batch, and ``returns`` (the return inside the exponential, NaN outside the batch) exists once
+    :meth:`compute_returns_and_weights` has run. There are no ``values`` or ``advantages``: a Monte Carlo gradient
+    stores neither.
+
     :param observation_space: observation space
     :param action_space: action space
     :param n_envs: number of parallel environments
@@ -148,6 +155,52 @@ class EpisodeRolloutBuffer:
         self._dones[row] = dones
         self._recorded[row] = recorded
         self.pos += 1
+
+    def size(self) -> int:
+        """:return: the number of vec-env steps stored (SB3's ``BaseBuffer.size``)"""
+        return self.pos
+
+    @property
+    def observations(self) -> NumpyObs:
+        """The observations the actions were taken in, ``(steps, n_envs, *obs_shape)`` (a dict of them for Dict spaces)."""
+        if isinstance(self._observations, dict):
+            return {key: value[: self.pos] for key, value in self._observations.items()}
+        return self._observations[: self.pos]
+
+    @property
+    def actions(self) -> np.ndarray:
+        """The sampled actions, ``(steps, n_envs, action_dim)``, before clipping (scaled with ``squash_output``)."""
+        return self._actions[: self.pos]
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """The rewards, ``(steps, n_envs)``."""
+        return self._rewards[: self.pos]
+
+    @property
+    def episode_starts(self) -> np.ndarray:
+        """Whether each step is its episode's first, ``(steps, n_envs)``: every env starts afresh at step 0."""
+        starts = np.ones((self.pos, self.n_envs), dtype=bool)
+        starts[1:] = self._dones[: max(self.pos - 1, 0)]
+        return starts
+
+    @property
+    def recorded(self) -> np.ndarray:
+        """Whether each step belongs to an episode of the batch, ``(steps, n_envs)``."""
+        return self._recorded[: self.pos]
+
+    @property
+    def returns(self) -> np.ndarray:
+        """
+        The return inside the exponential (``R_t`` or ``R(tau)``), ``(steps, n_envs)``, NaN at steps outside the batch.
+
+        :raises RuntimeError: before :meth:`compute_returns_and_weights`
+        """
+        batch = self.get()
+        env_index, row_index = np.nonzero(self._recorded[: self.pos].T)
+        returns = np.full((self.pos, self.n_envs), np.nan)
+        returns[row_index, env_index] = batch.returns
+        return returns
 
     @property
     def n_recorded_steps(self) -> int:
