@@ -72,13 +72,12 @@ class RSPPO(RiskLogging, PPO):
     (CnnPolicy's default) the shared layers are clipped with the actor. ``minibatch_rescaling=True`` keeps PPO's
     two rescalings: at a small ``|beta * A|`` the tails are light, and settings tuned for PPO assume them.
 
-    Every parameter but ``beta``, ``tilting_weight``, ``minibatch_rescaling`` and ``cvar_alpha`` is PPO's (see SB3's
-    PPO for its paper and code).
+    Every parameter but ``beta``, ``tilting_weight``, ``minibatch_rescaling`` and ``cvar_alpha`` is PPO's, in PPO's
+    order, so a positional call means what it means for PPO (see SB3's PPO for its paper and code). Those four are
+    keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param beta: The risk parameter: ``beta < 0`` is risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` is PPO.
-        It multiplies advantages in reward units: scale it with the rewards (or normalise them with VecNormalize)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0)
     :param n_steps: The number of steps to run for each environment per update
     :param batch_size: Minibatch size
@@ -102,14 +101,6 @@ class RSPPO(RiskLogging, PPO):
     :param rollout_buffer_class: Rollout buffer class to use. If ``None``, it will be automatically selected.
     :param rollout_buffer_kwargs: Keyword arguments to pass to the rollout buffer on creation
     :param target_kl: Limit the KL divergence between updates (early stopping); None: no limit
-    :param tilting_weight: Multiply step t's advantage by the tilting weight ``exp(beta sum_{k<t} delta_k)`` (the sum
-        over its episode's earlier steps, carried across rollouts), the factor that the exact gradient of ``V(s_0)``
-        has and PPO's form drops (as PPO drops ``gamma^t``). Off by default: its effect is measured in the docs
-    :param minibatch_rescaling: Rescale each minibatch as PPO does: standardise its advantages (with
-        ``normalize_advantage``), and clip the actor's and the critic's gradients together with ``max_grad_norm``.
-        Off (default): the rollout's advantages are standardised together, and the actor's gradient is clipped alone
-    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
-        returns in the statistics window, in (0, 1]
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -118,6 +109,17 @@ class RSPPO(RiskLogging, PPO):
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    :param beta: The risk parameter (keyword-only, as are the three below): ``beta < 0`` is risk-averse,
+        ``beta > 0`` risk-seeking, ``beta == 0`` is PPO. It multiplies advantages in reward units: scale it with the
+        rewards (or normalise them with VecNormalize)
+    :param tilting_weight: Multiply step t's advantage by the tilting weight ``exp(beta sum_{k<t} delta_k)`` (the sum
+        over its episode's earlier steps, carried across rollouts), the factor that the exact gradient of ``V(s_0)``
+        has and PPO's form drops (as PPO drops ``gamma^t``). Off by default: its effect is measured in the docs
+    :param minibatch_rescaling: Rescale each minibatch as PPO does: standardise its advantages (with
+        ``normalize_advantage``), and clip the actor's and the critic's gradients together with ``max_grad_norm``.
+        Off (default): the rollout's advantages are standardised together, and the actor's gradient is clipped alone
+    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
+        returns in the statistics window, in (0, 1]
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -130,7 +132,6 @@ class RSPPO(RiskLogging, PPO):
         self,
         policy: str | type[ActorCriticPolicy],
         env: GymEnv | str,
-        beta: float = -0.01,
         learning_rate: float | Schedule = 3e-4,
         n_steps: int = 2048,
         batch_size: int = 64,
@@ -148,9 +149,6 @@ class RSPPO(RiskLogging, PPO):
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
         target_kl: float | None = None,
-        tilting_weight: bool = False,
-        minibatch_rescaling: bool = False,
-        cvar_alpha: float = 0.1,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -158,6 +156,11 @@ class RSPPO(RiskLogging, PPO):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
+        *,
+        beta: float = -0.01,
+        tilting_weight: bool = False,
+        minibatch_rescaling: bool = False,
+        cvar_alpha: float = 0.1,
     ):
         self.beta = check_real("beta", beta)
         self.tilting_weight = check_bool("tilting_weight", tilting_weight)

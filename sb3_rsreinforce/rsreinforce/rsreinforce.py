@@ -87,7 +87,10 @@ class RSReinforce(RiskLogging):
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy). Its value head is trained only
         with ``baseline="value"``.
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral
+    :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral. It is the third
+        parameter, ahead of ``learning_rate``: RSReinforce subclasses SB3's ``OnPolicyAlgorithm``, not an algorithm
+        with a public signature to keep, and ``RSReinforce("MlpPolicy", env, -0.01)`` has meant beta since 0.1.0
+        (RSPPO, a subclass of PPO, keeps PPO's order and takes ``beta`` by keyword)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0);
         the progress is clipped at 0, since whole episodes overshoot ``total_timesteps``
     :param n_episodes: Number of complete episodes per gradient update, counted over all envs

@@ -1,0 +1,46 @@
+"""A subclass of an SB3 algorithm keeps its parent's positional parameters, in its parent's order, with its defaults."""
+
+import inspect
+
+import pytest
+from stable_baselines3 import PPO
+
+from sb3_rsreinforce import RSPPO
+
+SUBCLASSES = [(RSPPO, PPO)]
+"""Every (risk-sensitive member, SB3 parent) pair; RSDQN and RSSAC join it."""
+
+
+def positional(cls: type) -> list[inspect.Parameter]:
+    return [
+        parameter
+        for parameter in inspect.signature(cls.__init__).parameters.values()  # type: ignore[misc]
+        if parameter.kind in (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    ]
+
+
+@pytest.mark.parametrize(("child", "parent"), SUBCLASSES, ids=lambda cls: cls.__name__)
+def test_positional_parameters_are_the_parents_in_its_order_and_the_rest_keyword_only(child, parent):
+    ours, theirs = positional(child), positional(parent)
+    assert [p.name for p in ours] == [p.name for p in theirs]  # no parameter of ours slipped in between
+    for mine, its in zip(ours, theirs, strict=True):
+        assert mine.default == its.default, mine.name
+    extra = set(inspect.signature(child.__init__).parameters) - set(inspect.signature(parent.__init__).parameters)
+    assert extra and all(
+        inspect.signature(child.__init__).parameters[name].kind is inspect.Parameter.KEYWORD_ONLY for name in extra
+    )
+
+
+def test_ppos_positional_call_means_the_same_for_rsppo():
+    arguments = ("MlpPolicy", "CartPole-v1", 1e-3, 32, 16, 3, 0.9, 0.8, 0.3, None, False, 0.01, 0.4, 0.7)
+    names = ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "normalize_advantage", "ent_coef", "vf_coef")
+    ppo, rsppo = PPO(*arguments), RSPPO(*arguments)
+    assert rsppo.learning_rate == ppo.learning_rate == 1e-3
+    assert [getattr(rsppo, name) for name in names] == [getattr(ppo, name) for name in names] == [
+        32, 16, 3, 0.9, 0.8, False, 0.01, 0.4
+    ]  # fmt: skip
+    assert rsppo.clip_range(1.0) == ppo.clip_range(1.0) == 0.3 and rsppo.max_grad_norm == ppo.max_grad_norm == 0.7
+    assert rsppo.beta == -0.01  # the default: beta is keyword-only
+    n_positional = len(positional(PPO)) - 1  # without self
+    with pytest.raises(TypeError, match="positional argument"):  # one past PPO's positional parameters
+        RSPPO(*[None] * (n_positional + 1))
