@@ -20,8 +20,10 @@ Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in 
 
 import importlib
 import os
+import random
 import runpy
 import sys
+import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from importlib import resources
@@ -215,28 +217,64 @@ def _check_storage_driver(storage: str | None) -> None:
         require_extra("tune", "sqlalchemy", POSTGRESQL_DRIVERS[scheme], feature=f"--storage {scheme}://...")
 
 
+STORAGE_ATTEMPTS = 10
+"""How often a worker tries to create Optuna's tables before it gives up (about 35 s of waiting in all)."""
+
+
+def prepare_storage(storage: str, attempts: int | None = None, wait: float = 1.0) -> None:
+    """
+    Create Optuna's tables in the RDB storage ``storage`` if they are missing, idempotently, before rl_zoo3 creates
+    or loads its study. Workers started together on an empty database race to create them, and the losers' DDL
+    fails (PostgreSQL: ``UniqueViolation`` on ``pg_type_typname_nsp_index``, or ``DuplicateTable``); a loser waits
+    (``wait`` seconds, jittered, growing) and tries again: by then the tables exist and the try only checks them.
+    rl_zoo3's ``create_study(..., load_if_exists=True)`` then creates the study once and loads it everywhere else.
+
+    :param storage: an SQLAlchemy URL (``postgresql://...``)
+    :param attempts: tries before the last error is raised (default: :data:`STORAGE_ATTEMPTS`)
+    :param wait: the first wait, in seconds
+    :raises sqlalchemy.exc.SQLAlchemyError: the last error, if every try failed
+    """
+    import optuna
+    from optuna.exceptions import StorageInternalError
+    from sqlalchemy.exc import IntegrityError, ProgrammingError
+
+    attempts = STORAGE_ATTEMPTS if attempts is None else attempts
+    for attempt in range(1, attempts + 1):
+        try:
+            created = optuna.storages.RDBStorage(storage)
+        except (IntegrityError, ProgrammingError, StorageInternalError) as error:
+            if attempt == attempts:
+                cause = error.__cause__ if isinstance(error, StorageInternalError) else error
+                raise cause or error from None
+            time.sleep(min(wait * attempt, 5.0) * random.uniform(0.5, 1.5))
+        else:
+            created.engine.dispose()  # rl_zoo3 opens its own
+            return
+
+
 @contextmanager
 def _one_line_storage_errors(command: str, storage: str | None) -> Iterator[None]:
     """
-    A database ``--storage`` that cannot be used (no server on that port, a wrong password) as one line naming the
-    URL, its password hidden, and exit code 2. ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback.
+    A database ``--storage`` that cannot be used (no server on that port, a wrong password, tables that could not be
+    created) as one line naming the URL, its password hidden, and exit code 2. ``RSREINFORCE_ZOO_TRACEBACK=1`` shows
+    the traceback.
     """
     if storage is None or "://" not in storage or not is_installed("sqlalchemy"):
         yield
         return
     from sqlalchemy.engine import make_url
-    from sqlalchemy.exc import ArgumentError, OperationalError
+    from sqlalchemy.exc import ArgumentError, SQLAlchemyError
 
     try:
         yield
-    except OperationalError as error:
+    except SQLAlchemyError as error:
         if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
             raise
         try:
             url = make_url(storage).render_as_string(hide_password=True)
         except ArgumentError:
             url = "(unparsable URL)"
-        reason = (str(error.orig or error).strip().splitlines() or ["unknown error"])[0]
+        reason = (str(getattr(error, "orig", None) or error).strip().splitlines() or ["unknown error"])[0]
         sys.stderr.write(f"rsreinforce-zoo {command}: error: cannot use the Optuna storage {url}: {reason}\n")
         raise SystemExit(2) from None
 
@@ -269,6 +307,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     with _one_line_errors(command), _one_line_storage_errors(command, storage):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
         _check_storage_driver(storage)
+        if (
+            command == "train"
+            and storage
+            and "://" in storage
+            and _option_value(rest, "-optimize", "--optimize-hyperparameters") is not None
+        ):
+            prepare_storage(storage)
         register()
         sys.argv = [f"rsreinforce-zoo {command}", *rest]
         if command == "train":

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 import ray
 
-from sb3_rsreinforce.experiments import cli, runner
+from sb3_rsreinforce.experiments import cli
+from sb3_rsreinforce.experiments.studies import paper
 from sb3_rsreinforce.experiments.backends import FAULT_VARIABLE, MAX_RETRIES
 
 TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce", "--workers", "2"]
@@ -101,14 +102,14 @@ def test_a_run_whose_worker_always_dies_fails_the_sweep_by_name(local_run, ray_i
 
 
 def test_a_run_that_raises_fails_the_sweep_by_name_and_the_others_are_written(tmp_path, monkeypatch, capsys):
-    real = runner.train_run
+    real = paper.train_run
 
     def broken_seed0(spec):
         if spec.seed == 0:
             raise ValueError("no such luck")
         return real(spec)
 
-    monkeypatch.setattr(runner, "train_run", broken_seed0)
+    monkeypatch.setattr(paper, "train_run", broken_seed0)
     args = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "10", "--arms", "reinforce", "--workers", "1"]
     with pytest.raises(SystemExit) as info:
         cli.main([*args, "--out", str(tmp_path)])

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from sb3_rsreinforce import RSReinforce
-from sb3_rsreinforce.experiments import cli, paper, runner, statistics
+from sb3_rsreinforce.experiments import cli, statistics
+from sb3_rsreinforce.experiments.studies import STUDIES, paper
 
 TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce"]
 
@@ -32,6 +33,7 @@ def test_a_tiny_run_writes_every_output(tiny_run):
     assert {(r["arm"], float(r["beta"])) for r in rows} == {("rs", -0.01), ("reinforce", 0.0)}
     summary_md = (tiny_run / "summary.md").read_text()
     assert "authors' results, beta = -0.01 | 9 | 162.0 | 195.9 | 713" in summary_md
+    assert "| CartPole: rs (beta = -0.01) | 2 |" in summary_md and " | - | - | > 30 | 2 |" in summary_md
 
 
 @pytest.mark.slow
@@ -49,8 +51,8 @@ def test_summary_agrees_with_a_recomputation_from_results_csv(tiny_run):
         assert group["seeds"] == 2 and group["episodes"] == 30
         # With two seeds the interquartile mean trims nothing: it is the plain mean of the two.
         assert group["mean"]["iqm"] == pytest.approx(np.mean([r.mean() for r in returns]))
-        assert group["last200_mean"]["iqm"] == pytest.approx(np.mean([r[-200:].mean() for r in returns]))
-        assert group["last200_std"]["iqm"] == pytest.approx(np.mean([r[-200:].std() for r in returns]))
+        # 30 episodes hold no last 200: no number (a dash in summary.md), not the mean again
+        assert group["last200_mean"] is None and group["last200_std"] is None
         assert group["mean"]["ci_low"] <= group["mean"]["iqm"] <= group["mean"]["ci_high"]
         # 30 episodes cannot hold a 100-episode window: nobody reaches the threshold.
         assert group["episodes_to_threshold"]["never"] == 2 and group["episodes_to_threshold"]["median"] is None
@@ -74,7 +76,7 @@ def test_training_stops_after_exactly_the_requested_episodes(tiny_run):
 
 @pytest.mark.slow
 def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
-    real = runner.train_run
+    real = paper.train_run
     calls = []
 
     def interrupted_after_one(spec):
@@ -83,7 +85,7 @@ def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monk
             raise KeyboardInterrupt
         return real(spec)
 
-    monkeypatch.setattr(runner, "train_run", interrupted_after_one)
+    monkeypatch.setattr(paper, "train_run", interrupted_after_one)
     args = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "20", "--arms", "reinforce", "--workers", "1"]
     with pytest.raises(SystemExit) as info:
         cli.main([*args, "--out", str(tmp_path)])
@@ -93,7 +95,7 @@ def test_an_interrupted_run_resumes_without_redoing_finished_runs(tmp_path, monk
     assert not list((tmp_path / "runs" / "CartPole").glob(".*.tmp"))  # no half-written file left behind
 
     redone = []
-    monkeypatch.setattr(runner, "train_run", lambda spec: redone.append(spec) or real(spec))
+    monkeypatch.setattr(paper, "train_run", lambda spec: redone.append(spec) or real(spec))
     cli.main([*args, "--out", str(tmp_path)])
     assert [spec.seed for spec in redone] == [1]  # only the run that had not finished
 
@@ -133,14 +135,15 @@ def test_arm_configurations_come_from_the_paper_configs():
             RSReinforce(env="CartPole-v1", **paper.arm_kwargs(paper.RunSpec("CartPole", arm, -0.01, "step", 0, 20))).baseline
             is None
         )
-    args = cli.parse_args(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
-    betas = {(spec.arm, spec.beta) for spec in paper.build_specs(args)}
+    parse = cli.build_parser(STUDIES).parse_args
+    args = parse(["reproduce", "--env", "Acrobot", "--seeds", "1", "--arms", "rs", "rs_rescaled", "sweep"])
+    betas = {(spec.arm, spec.beta) for spec in paper.runs(args)}
     assert ("rs", 0.01) in betas and ("rs_rescaled", 0.01) in betas and ("sweep", -1.0) in betas and len(betas) == 10
-    args = cli.parse_args(
+    args = parse(
         ["reproduce", "--env", "CartPole", "--seeds", "2", "--arms", "reinforce_const", "sweep", "--betas", "1",
          "--loss-normalizations", "step", "episode"]
     )  # fmt: skip
-    runs = {(spec.arm, spec.loss_normalization, spec.seed) for spec in paper.build_specs(args)}
+    runs = {(spec.arm, spec.loss_normalization, spec.seed) for spec in paper.runs(args)}
     assert runs == {("reinforce_const", norm, seed) for norm in ("step", "episode") for seed in (0, 1)} | {
         ("sweep", "step", 0),
         ("sweep", "step", 1),

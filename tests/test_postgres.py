@@ -1,13 +1,15 @@
-"""Tuning across machines: two rsreinforce-zoo workers share one Optuna study on a real PostgreSQL server, which
-the tests start (Debian's postgresql package: initdb and pg_ctl on 127.0.0.1, a free port, a temporary folder) and
-stop. A worker with a wrong password, or pointed at a port where no server listens, says so in one line."""
+"""
+Tuning across machines: three rsreinforce-zoo workers, started together on an empty database, share one Optuna study
+on a real PostgreSQL server, which the tests start (Debian's postgresql package: initdb and pg_ctl on 127.0.0.1, a free
+port, a temporary folder) and stop. A worker with a wrong password, or pointed at a port where no server listens, says
+so in one line.
+"""
 
 import glob
 import os
 import shutil
 import socket
 import subprocess
-import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -61,19 +63,23 @@ def postgres() -> Iterator[str]:
         shutil.rmtree(folder)
 
 
+def empty_database(url: str, name: str) -> str:
+    """A new, empty database on the server of ``url``; :return: its URL"""
+    import psycopg
+
+    with psycopg.connect(url, autocommit=True) as connection:
+        connection.execute(f"CREATE DATABASE {name}")
+    return url.rsplit("/", 1)[0] + f"/{name}"
+
+
 @pytest.mark.slow
-def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path):
-    # Created once before the workers, as the docs say: two workers creating Optuna's tables at the same moment in
-    # an empty database collide (psycopg.errors.UniqueViolation on "pg_type_typname_nsp_index").
-    created = subprocess.run(
-        [Path(sys.executable).parent / "optuna", "create-study", "--storage", postgres, "--study-name", "pg",
-         "--direction", "maximize"], capture_output=True, text=True,
-    )  # fmt: skip
-    assert created.returncode == 0, created.stderr[-3000:]
-    shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", postgres, "--study-name", "pg"]
+def test_three_workers_started_together_on_an_empty_database_complete_every_trial(postgres, tmp_path):
+    # No `optuna create-study` first: the three race to create Optuna's tables and the study, as a SLURM array's do.
+    storage = empty_database(postgres, "race")
+    shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", storage, "--study-name", "pg"]
     commands = [
         [*zoo_command(), *shared, "-f", f"worker{i}", "--seed", str(i), "--optimization-log-path", f"worker{i}/trials"]
-        for i in (1, 2)
+        for i in (1, 2, 3)
     ]
     options = {"cwd": tmp_path, "stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
     workers = [subprocess.Popen(command, **options) for command in commands]
@@ -81,12 +87,14 @@ def test_two_workers_share_one_study_on_postgresql(postgres, tmp_path):
     for worker, (_, stderr) in zip(workers, outputs, strict=True):
         assert worker.returncode == 0, stderr[-3000:]
     # Each worker keeps a folder per trial it ran (rl_zoo3's --optimization-log-path), named by the study's number.
-    ran = [sorted(int(p.name.removeprefix("trial_")) for p in (tmp_path / f"worker{i}" / "trials").iterdir()) for i in (1, 2)]
-    print(f"trials run by worker 1: {ran[0]}, by worker 2: {ran[1]}")
-    study = optuna.load_study(study_name="pg", storage=postgres)
+    ran = [
+        sorted(int(p.name.removeprefix("trial_")) for p in (tmp_path / f"worker{i}" / "trials").iterdir()) for i in (1, 2, 3)
+    ]
+    print(f"trials run by the workers: {ran}")
+    study = optuna.load_study(study_name="pg", storage=storage)
     finished = sorted(t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
-    assert [len(numbers) for numbers in ran] == [2, 2]  # both workers ran theirs
-    assert sorted(ran[0] + ran[1]) == finished == [0, 1, 2, 3]  # in one study, numbered by the server
+    assert [len(numbers) for numbers in ran] == [2, 2, 2]  # every worker ran its two
+    assert sorted(ran[0] + ran[1] + ran[2]) == finished == [0, 1, 2, 3, 4, 5]  # in one study, numbered by the server
     assert "beta" in zoo.convert_rsreinforce_params(study.best_trial.params)  # our sampler's parameters
 
 
@@ -108,3 +116,43 @@ def test_a_storage_that_cannot_be_used_is_one_line(postgres, tmp_path, change, r
     [line] = result.stderr.strip().splitlines()
     assert line.startswith("rsreinforce-zoo train: error: cannot use the Optuna storage postgresql://optuna:***@127.0.0.1:")
     assert reason in line and PASSWORD not in line
+
+
+class RacingStorage:
+    """Stands in for optuna's RDBStorage: its first ``losses`` constructions lose the table-creation race."""
+
+    losses = 2
+    tries = 0
+
+    def __init__(self, url: str) -> None:
+        from sqlalchemy.exc import IntegrityError
+
+        RacingStorage.tries += 1
+        if RacingStorage.tries <= RacingStorage.losses:
+            orig = Exception('duplicate key value violates unique constraint "pg_type_typname_nsp_index"')
+            raise IntegrityError("CREATE TYPE studydirection", {}, orig)
+        self.engine = type("Engine", (), {"dispose": lambda self: None})()
+
+
+def test_a_worker_that_loses_the_table_race_waits_and_tries_again(monkeypatch):
+    monkeypatch.setattr(optuna.storages, "RDBStorage", RacingStorage)
+    monkeypatch.setattr(RacingStorage, "tries", 0)
+    zoo.prepare_storage("postgresql://u:p@127.0.0.1:1/db", attempts=3, wait=0.001)
+    assert RacingStorage.tries == 3  # lost twice, then found the tables
+
+
+def test_a_worker_that_loses_every_try_says_so_in_one_line_without_the_password(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(optuna.storages, "RDBStorage", RacingStorage)
+    monkeypatch.setattr(RacingStorage, "tries", 0)
+    monkeypatch.setattr(RacingStorage, "losses", 10**6)
+    monkeypatch.setattr(zoo, "STORAGE_ATTEMPTS", 2)
+    monkeypatch.setattr(zoo.time, "sleep", lambda seconds: None)
+    url = f"postgresql://{USER}:{PASSWORD}@127.0.0.1:1/db"
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["train", "--env", "CartPole-v1", *OPTIMIZE, "--storage", url, "-f", str(tmp_path)])
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and RacingStorage.tries == 2
+    assert line == (
+        "rsreinforce-zoo train: error: cannot use the Optuna storage postgresql://optuna:***@127.0.0.1:1/db: "
+        'duplicate key value violates unique constraint "pg_type_typname_nsp_index"'
+    )

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
-from sb3_rsreinforce.experiments import cli, risky_path
+from sb3_rsreinforce.experiments import cli
+from sb3_rsreinforce.experiments.studies import risky_path
 
 
 def test_a_tiny_sweep_writes_its_outputs_and_resumes(tmp_path, capsys):

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from sb3_rsreinforce.experiments import cli, robustness
+from sb3_rsreinforce.experiments import cli
+from sb3_rsreinforce.experiments.studies import robustness
 
 
 def fake_record(env, arm, beta, seed, offset):

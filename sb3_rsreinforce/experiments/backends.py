@@ -17,10 +17,9 @@ from collections.abc import Generator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:  # a Protocol of runner.py, which imports this module
-    from sb3_rsreinforce.experiments.runner import Run
+from sb3_rsreinforce.experiments.study import Run
 
 BACKENDS = ("local", "ray")
 MAX_RETRIES = 3
@@ -55,7 +54,7 @@ def strike(fault: str | None, name: str) -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def train_in_worker(spec: "Run", out: str, fault: str | None = None) -> dict[str, Any]:
+def train_in_worker(spec: Run, out: str, fault: str | None = None) -> dict[str, Any]:
     """Worker entry point of both backends: one torch thread (for the run's own subprocesses too), then train."""
     import torch as th
 
@@ -71,10 +70,10 @@ def describe(error: BaseException) -> str:
     return f"{type(error).__name__}: {lines[0] if lines else ''}".rstrip(": ")
 
 
-Outcome = tuple["Run", "dict[str, Any] | Failure"]
+Outcome = tuple[Run, "dict[str, Any] | Failure"]
 
 
-def local_outcomes(pending: Sequence["Run"], out: Path, workers: int, fault: str | None) -> Generator[Outcome, None, None]:
+def local_outcomes(pending: Sequence[Run], out: Path, workers: int, fault: str | None) -> Generator[Outcome, None, None]:
     """Each run's record or failure, as it finishes, from ``workers`` processes (1: in this one)."""
     if workers == 1:
         for spec in pending:
@@ -98,7 +97,7 @@ def local_outcomes(pending: Sequence["Run"], out: Path, workers: int, fault: str
 
 
 def ray_outcomes(
-    pending: Sequence["Run"], out: Path, workers: int, fault: str | None, address: str | None = None
+    pending: Sequence[Run], out: Path, workers: int, fault: str | None, address: str | None = None
 ) -> Generator[Outcome, None, None]:
     """
     Each run's record or failure, as it finishes, from one Ray task per run (one CPU each).

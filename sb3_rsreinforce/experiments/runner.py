@@ -1,94 +1,21 @@
 """
 Training runs: one per spec, in worker processes, each written atomically to its own file and resumed by name.
 
-A spec is anything with the :class:`Run` shape: the paper's :class:`~sb3_rsreinforce.experiments.paper.RunSpec`, a
-risky-path run, a robustness run. The runner only trains, writes, and skips what is finished.
+A spec is anything with the :class:`~sb3_rsreinforce.experiments.study.Run` shape. The runner only trains, writes,
+reads back and skips what is finished; it knows no study.
 """
 
 import argparse
-import csv
 import json
 import os
-import time
 from collections.abc import Sequence
 from contextlib import closing
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, ClassVar, Protocol
-
-from stable_baselines3.common.callbacks import BaseCallback
+from typing import Any
 
 from sb3_rsreinforce.experiments.backends import BACKENDS, FAULT_VARIABLE, Failure, local_outcomes, ray_outcomes
-from sb3_rsreinforce.experiments.paper import GROUP_COLUMNS, RunSpec, arm_kwargs, make_env
-
-CSV_COLUMNS = (*GROUP_COLUMNS, "seed", "episode", "return", "length", "timesteps")
-
-
-class Run(Protocol):
-    """What the runner needs of a spec: a frozen dataclass (picklable, and its fields are its identity) with these."""
-
-    __dataclass_fields__: ClassVar[dict[str, Any]]
-
-    @property
-    def name(self) -> str: ...
-
-    def path(self, out: Path) -> Path:
-        """The run's file under ``out``."""
-        ...
-
-    def train(self, out: Path) -> dict[str, Any]:
-        """
-        Train (and evaluate) the run.
-
-        :param out: the sweep's folder, for files a run keeps beside its record (a zoo log folder, say)
-        :return: the run's record, JSON-serialisable, holding ``"spec": asdict(self)``
-        """
-        ...
-
-    def is_complete(self, record: dict[str, Any]) -> bool:
-        """Whether ``record`` (with ``"spec"`` already checked) is a finished run of this spec."""
-        ...
-
-
-class EpisodeRecorder(BaseCallback):
-    """Keeps (return, length, timesteps) of every episode the Monitor reports, in order."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.episodes: list[tuple[float, int, int]] = []
-
-    def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            if "episode" in info:
-                self.episodes.append((float(info["episode"]["r"]), int(info["episode"]["l"]), self.num_timesteps))
-        return True
-
-
-def train_run(spec: RunSpec) -> dict[str, Any]:
-    """Train one run and return its record (config and per-episode results)."""
-    import torch as th
-
-    from sb3_rsreinforce import RSReinforce
-    from sb3_rsreinforce.callbacks import StopAfterEpisodes
-
-    th.set_num_threads(1)
-    kwargs = arm_kwargs(spec)
-    model = RSReinforce(env=make_env(spec.env), seed=spec.seed, device="cpu", **kwargs)
-    recorder = EpisodeRecorder()
-    start = time.perf_counter()
-    model.learn(total_timesteps=10**9, callback=[recorder, StopAfterEpisodes(spec.episodes)])
-    episodes = recorder.episodes[: spec.episodes]
-    if len(episodes) != spec.episodes:
-        raise RuntimeError(f"{spec.name}: {len(episodes)} episodes recorded, {spec.episodes} expected")
-    return {
-        "spec": asdict(spec),
-        "kwargs": {key: value for key, value in kwargs.items() if key != "policy_kwargs"},
-        "updates": model._n_updates,
-        "seconds": round(time.perf_counter() - start, 2),
-        "returns": [e[0] for e in episodes],
-        "lengths": [e[1] for e in episodes],
-        "timesteps": [e[2] for e in episodes],
-    }
+from sb3_rsreinforce.experiments.study import Run
 
 
 def write_atomically(path: Path, record: dict[str, Any]) -> None:
@@ -156,8 +83,38 @@ def run_all(specs: Sequence[Run], out: Path, workers: int, backend: str = "local
         raise SweepFailed(failures, len(pending))
 
 
+def read_records(run_class: type, out: Path) -> list[dict[str, Any]]:
+    """
+    Every finished run's record under ``out/runs``, in the order of their paths. A file that is partial, corrupt, of
+    another kind of run, or not where its spec puts it is left out (a rerun redoes it).
+
+    :param run_class: the study's run class, ``run_class(**record["spec"])``
+    :param out: the study's folder
+    """
+    records = []
+    for path in sorted((out / "runs").glob("*/*.json")):
+        try:
+            spec = run_class(**json.loads(path.read_text())["spec"])
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if spec.path(out) == path and (record := read_run(spec, out)) is not None:
+            records.append(record)
+    return records
+
+
+def add_seed_arguments(parser: argparse.ArgumentParser, seeds: int, first: int = 0) -> None:
+    """``--seeds N`` (how many) and ``--first-seed S``: the seeds S, S + 1, ..., S + N - 1."""
+    parser.add_argument("--seeds", type=int, default=seeds, help="seeds per group of runs")
+    parser.add_argument("--first-seed", type=int, default=first, help="the first seed (the others follow it)")
+
+
+def seed_range(args: argparse.Namespace) -> range:
+    """:return: the seeds of ``--seeds`` and ``--first-seed``"""
+    return range(args.first_seed, args.first_seed + args.seeds)
+
+
 def add_runner_arguments(parser: argparse.ArgumentParser, out: str) -> None:
-    """The runner's options, for every command that sweeps: ``--workers``, ``--out``, ``--backend``, ``--ray-address``."""
+    """The runner's options, for every study: ``--workers``, ``--out``, ``--backend``, ``--ray-address``."""
     parser.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 2), help="processes (1: this one)")
     parser.add_argument("--out", type=Path, default=Path(out), help="the sweep's folder (rerun to resume)")
     parser.add_argument(
@@ -166,35 +123,3 @@ def add_runner_arguments(parser: argparse.ArgumentParser, out: str) -> None:
     parser.add_argument(
         "--ray-address", default=None, help="with --backend ray: 'auto' or HOST:PORT joins a cluster (default: start one here)"
     )
-
-
-def collect_rows(out: Path) -> list[dict[str, Any]]:
-    """Every finished run under ``out/runs`` as ``results.csv`` rows (partial or corrupt files are skipped)."""
-    rows = []
-    for path in sorted((out / "runs").glob("*/*.json")):
-        try:
-            record = json.loads(path.read_text())
-            spec = RunSpec(**record["spec"])
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
-        if read_run(spec, out) is None:
-            continue
-        for index, (ret, length, steps) in enumerate(
-            zip(record["returns"], record["lengths"], record["timesteps"], strict=True)
-        ):
-            rows.append(
-                {
-                    **{column: getattr(spec, column) for column in GROUP_COLUMNS},
-                    "seed": spec.seed,
-                    "episode": index + 1,
-                    "return": ret,
-                    "length": length,
-                    "timesteps": steps,
-                }
-            )
-    return rows
-
-
-def read_csv(path: Path) -> list[dict[str, Any]]:
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))

@@ -19,6 +19,8 @@ Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta *
 ``minibatch_rescaling=True``, PPO's per-minibatch rescalings).
 """
 
+import argparse
+import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -26,6 +28,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from sb3_rsreinforce.experiments.runner import add_seed_arguments
+
+HELP = "benchmark 2a: learned routes on SlipperyGridEnv against the exact DP"
+OUT = "runs/risky_path"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 DEFAULT_ARMS = ("raw", "centred", "value")
 ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch")
@@ -138,15 +146,33 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
     }
 
 
-def build_runs(arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int = TIMESTEPS) -> list[PathRun]:
+RUN = PathRun
+
+
+def build_runs(
+    arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int = TIMESTEPS, first_seed: int = 0
+) -> list[PathRun]:
     """Every run: per arm, beta and seed (the arms of ``SAME_AT_BETA_ZERO`` are left out at beta 0)."""
     return [
         PathRun(arm, float(beta), seed, timesteps)
         for arm in arms
         for beta in betas
         if not (arm in SAME_AT_BETA_ZERO and beta == 0)
-        for seed in range(seeds)
+        for seed in range(first_seed, first_seed + seeds)
     ]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Seeds, arms, betas and the training budget."""
+    add_seed_arguments(parser, 10)
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(DEFAULT_ARMS))
+    parser.add_argument("--betas", nargs="+", type=float, default=list(BETAS))
+    parser.add_argument("--timesteps", type=int, default=TIMESTEPS, help="training steps per run")
+
+
+def runs(args: argparse.Namespace) -> list[PathRun]:
+    """:return: :func:`build_runs` of the arguments"""
+    return build_runs(args.arms, args.betas, args.seeds, args.timesteps, args.first_seed)
 
 
 def switch_beta(tolerance: float = 1e-4) -> float:
@@ -261,8 +287,6 @@ def plot(summary: dict[str, Any], switch: float, path: Path) -> None:
 
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``summary.json``, ``summary.md`` and ``risky_path.png`` in ``out``."""
-    import json
-
     switch = switch_beta()
     summary = summarize(records)
     out.mkdir(parents=True, exist_ok=True)

@@ -12,23 +12,27 @@ model deterministically (SB3's identity-env tests' criterion: a mean of 90 out o
 - ``cartpole``: CartPole-v1 with the shipped zoo settings (beta -0.01, 1e5 steps);
 - ``acrobot``: Acrobot-v1 with the shipped zoo settings (beta +0.01, 5e5 steps; slow, opt-in).
 
-    python benchmarks/defaults.py --settings identity identity_box --seeds 3 4 5 6 7 --workers 2 --out runs/defaults \
-        [--json out.json]
+    python -m sb3_rsreinforce.experiments defaults --settings identity identity_box --seeds 5 --first-seed 3 \\
+        --workers 2 --out runs/defaults
 
-Runs go through the experiment runner (one file per run under ``--out``; a rerun does only the missing ones).
+Runs go through the experiment runner (one file per run under ``--out``; a rerun does only the missing ones). The
+summary, ``OUT/summary.md``, is the table of every finished run there (also printed).
 """
 
 import argparse
-import sys
-import json
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import SweepFailed, add_runner_arguments, read_run, run_all
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+
+HELP = "which estimator default: raw, centred and value-baseline weights"
+OUT = "runs/defaults"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 BASELINES = {"raw": None, "centred": "beta", "value": "value"}
 """Each arm's ``baseline``: none (the paper's weights), the constant beta (``beta * expm1(beta R)``), a value net."""
@@ -86,13 +90,14 @@ class DefaultsRun:
         return out / "runs" / self.setting / f"{self.name}.json"
 
     def train(self, out: Path) -> dict[str, Any]:
-        return {"spec": asdict(self), **run(self.setting, self.arm, self.seed)}
+        return {"spec": asdict(self), **train_and_evaluate(self.setting, self.arm, self.seed)}
 
     def is_complete(self, record: dict[str, Any]) -> bool:
         return "mean" in record
 
 
-def run(setting: str, arm: str, seed: int) -> dict[str, Any]:
+def train_and_evaluate(setting: str, arm: str, seed: int) -> dict[str, Any]:
+    """Train one arm on one setting, then evaluate it deterministically over 10 episodes."""
     import torch as th
     from stable_baselines3.common.evaluation import evaluate_policy
 
@@ -114,38 +119,48 @@ def run(setting: str, arm: str, seed: int) -> dict[str, Any]:
     return {"setting": setting, "arm": arm, "seed": seed, "mean": mean, "seconds": round(time.perf_counter() - start, 1)}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+RUN = DefaultsRun
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Settings, arms and seeds (3 to 5 by default)."""
     parser.add_argument("--settings", nargs="+", choices=list(SETTINGS), default=["identity", "identity_box"])
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
-    parser.add_argument("--seeds", nargs="+", type=int, default=[3, 4, 5])
-    add_runner_arguments(parser, "runs/defaults")
-    parser.add_argument("--json", default=None, help="write every run's result here")
-    args = parser.parse_args()
-    specs = [DefaultsRun(s, a, seed) for s in args.settings for a in args.arms for seed in args.seeds]
-    try:
-        run_all(specs, args.out, args.workers, args.backend, args.ray_address)
-    except SweepFailed as error:
-        sys.exit(f"benchmarks/defaults.py: error: {error}")
-    results = [record for spec in specs if (record := read_run(spec, args.out)) is not None]
+    add_seed_arguments(parser, 3, first=3)
+
+
+def runs(args: argparse.Namespace) -> list[DefaultsRun]:
+    """Per setting and arm, each seed."""
+    return [DefaultsRun(s, a, seed) for s in args.settings for a in args.arms for seed in seed_range(args)]
+
+
+def table(records: Sequence[dict[str, Any]]) -> str:
+    """:return: the Markdown table of the records: per setting (rows) and arm (columns), the median over seeds"""
+    settings = [s for s in SETTINGS if any(r["setting"] == s for r in records)]
+    arms = [a for a in ARMS if any(r["arm"] == a for r in records)]
+    seeds = sorted({r["seed"] for r in records})
     lines = [
-        f"Deterministic evaluation over 10 episodes of the final model; median over seeds {args.seeds} [per seed].",
+        f"Deterministic evaluation over 10 episodes of the final model; median over seeds {seeds} [per seed].",
         "",
-        "| setting | " + " | ".join(f"{arm} (`baseline={BASELINES[arm]!r}`)" for arm in args.arms) + " |",
-        "| --- |" + " --- |" * len(args.arms),
+        "| setting | " + " | ".join(f"{arm} (`baseline={BASELINES[arm]!r}`)" for arm in arms) + " |",
+        "| --- |" + " --- |" * len(arms),
     ]
-    for setting in args.settings:
+    for setting in settings:
         cells = []
-        for arm in args.arms:
-            means = [r["mean"] for r in results if r["setting"] == setting and r["arm"] == arm]
-            cells.append(f"{np.median(means):.1f} [{', '.join(f'{m:.1f}' for m in means)}]")
+        for arm in arms:
+            means = [r["mean"] for r in sorted(records, key=lambda r: r["seed"]) if (r["setting"], r["arm"]) == (setting, arm)]
+            cells.append(f"{np.median(means):.1f} [{', '.join(f'{m:.1f}' for m in means)}]" if means else "-")
         lines.append(f"| {DESCRIPTIONS[setting]} | " + " | ".join(cells) + " |")
-    print("\n".join(lines))
-    (args.out / "summary.md").write_text("\n".join(lines) + "\n")
-    if args.json:
-        with open(args.json, "w") as file:
-            json.dump(results, file, indent=2)
+    return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    main()
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.md``, the table (also printed); :return: the per-run means by setting, arm and seed"""
+    text = table(records)
+    print(text)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.md").write_text(text + "\n")
+    summary: dict[str, Any] = {}
+    for record in records:
+        summary.setdefault(record["setting"], {}).setdefault(record["arm"], {})[str(record["seed"])] = record["mean"]
+    return summary

@@ -12,10 +12,8 @@ and ``ppo`` (SB3's PPO with rl_zoo3's hyperparameters: the risk-neutral referenc
 asked for, ``rsppo`` at each of ``BETAS`` (the shipped ``rsppo.yml``: rl_zoo3's PPO settings plus beta).
 """
 
+import argparse
 import json
-import os
-import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -23,6 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from sb3_rsreinforce.experiments.runner import add_seed_arguments
+from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
+
+HELP = "benchmark 2b: models trained on nominal physics, evaluated on perturbed physics"
+OUT = "runs/robustness"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 
 ENVS = ("CartPole-v1", "Acrobot-v1")
 TIMESTEPS = {"CartPole-v1": 100_000, "Acrobot-v1": 500_000}
@@ -92,28 +97,6 @@ def settings(env: str) -> list[dict[str, float]]:
     return [{}] + [{name: multiple * value} for name, value in NOMINAL[env].items() for multiple in MULTIPLES]
 
 
-def zoo_train(algo: str, env: str, seed: int, folder: Path, timesteps: int, hyperparams: Sequence[str] = ()) -> None:
-    """
-    Train as a zoo user does: ``rsreinforce-zoo train`` in a subprocess, with the shipped config (or rl_zoo3's own
-    for its algorithms), one torch thread and no evaluation callback; the model lands under ``folder``.
-
-    :param algo: the zoo's algo name (``rsreinforce``, ``rsppo``, ``ppo``, ...)
-    :param env: the env id
-    :param seed: the run's seed
-    :param folder: the zoo's ``-f`` log folder
-    :param timesteps: the training budget (``--n-timesteps``)
-    :param hyperparams: ``-params`` entries, e.g. ``["beta:-0.1"]``
-    :raises subprocess.CalledProcessError: if training fails
-    """
-    command = [
-        sys.executable, "-m", "sb3_rsreinforce.zoo", "train", "--algo", algo, "--env", env, "--seed", str(seed),
-        "-f", str(folder), "--n-timesteps", str(timesteps), "--eval-freq", "-1", "--num-threads", "1", "--verbose", "0",
-    ]  # fmt: skip
-    if hyperparams:
-        command += ["-params", *hyperparams]
-    subprocess.run(command, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.DEVNULL)
-
-
 def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     """
     Train one run with ``rsreinforce-zoo train`` (a subprocess, one torch thread), then evaluate its final model
@@ -123,35 +106,39 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     :param logs: the folder of the zoo's log folders (the run's own is ``logs/<env>/<run name>``)
     :return: the run's record: ``"spec"``, the seconds spent, every cell's returns and the deterministic nominal ones
     """
-    from sb3_rsreinforce.common.evaluation import evaluate_risk
-    from sb3_rsreinforce.risk_eval import load
-    from sb3_rsreinforce.zoo import register
-
-    register()  # rl_zoo3's ALGOS learns "rsreinforce" (the loader looks the algo up there)
     folder = logs / run.env / run.name
     start = time.perf_counter()
     zoo_train(run.zoo_algo(), run.env, run.seed, folder, run.timesteps, run.zoo_hyperparams())
     trained = time.perf_counter()
     cells = []
     for setting in settings(run.env):
-        model, env = load(run.zoo_algo(), run.env, str(folder), 0, setting, seed=1000 + run.seed, n_envs=EVAL_ENVS)
-        report = evaluate_risk(model, env, EVAL_EPISODES, deterministic=False, betas=(), seed=1000 + run.seed)
-        env.close()
-        cells.append({"setting": setting, "returns": list(report.returns)})
-    model, env = load(run.zoo_algo(), run.env, str(folder), 0, {}, seed=2000 + run.seed, n_envs=EVAL_ENVS)
-    deterministic = evaluate_risk(model, env, EVAL_EPISODES, deterministic=True, betas=(), seed=2000 + run.seed)
-    env.close()
+        returns = zoo_evaluate(
+            run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=False, seed=1000 + run.seed, setting=setting,
+            n_envs=EVAL_ENVS,
+        )  # fmt: skip
+        cells.append({"setting": setting, "returns": returns})
+    deterministic = zoo_evaluate(
+        run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=True, seed=2000 + run.seed, n_envs=EVAL_ENVS
+    )
     return {
         "spec": asdict(run),
         "train_seconds": round(trained - start, 1),
         "eval_seconds": round(time.perf_counter() - trained, 1),
         "cells": cells,
-        "deterministic_nominal": list(deterministic.returns),
+        "deterministic_nominal": deterministic,
     }
 
 
+RUN = RobustRun
+
+
 def build_runs(
-    envs: Sequence[str], arms: Sequence[str], betas: Sequence[float], seeds: int, timesteps: int | None = None
+    envs: Sequence[str],
+    arms: Sequence[str],
+    betas: Sequence[float],
+    seeds: int,
+    timesteps: int | None = None,
+    first_seed: int = 0,
 ) -> list[RobustRun]:
     """
     Every run: per env, arm (``rsreinforce`` and ``rsppo`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``). In
@@ -160,11 +147,25 @@ def build_runs(
     runs = []
     for env in envs:
         steps = TIMESTEPS[env] if timesteps is None else timesteps
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             for arm in arms:
                 for beta in betas if arm in BETA_ARMS else [0.0]:
                     runs.append(RobustRun(env, arm, float(beta), seed, steps))
     return runs
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Envs, arms, betas, seeds and the training budget."""
+    parser.add_argument("--env", nargs="+", choices=ENVS, default=list(ENVS))
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(DEFAULT_ARMS))
+    parser.add_argument("--betas", nargs="+", type=float, default=list(BETAS), help="of the rsreinforce and rsppo arms")
+    add_seed_arguments(parser, 10)
+    parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the env's budget)")
+
+
+def runs(args: argparse.Namespace) -> list[RobustRun]:
+    """:return: :func:`build_runs` of the arguments"""
+    return build_runs(args.env, args.arms, args.betas, args.seeds, args.timesteps, args.first_seed)
 
 
 def run_metrics(record: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,47 @@
+"""
+Every study of the package, one module each, with the same surface (:class:`~sb3_rsreinforce.experiments.study.Study`):
+its runs, how one run trains and measures, and how the records become a summary and figures.
+
+``STUDIES`` names them for the command line, each with its option defaults where a name is a study with other
+defaults (``one-episode`` is the paper's protocol with Algorithm 1's batch).
+"""
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from sb3_rsreinforce.experiments.studies import defaults, paper, risky_path, robustness, rsppo_learning, zoo_check
+from sb3_rsreinforce.experiments.study import Study
+
+
+class Command(NamedTuple):
+    """A study under a command name, with option defaults beyond its own, and its one-line help."""
+
+    study: Study
+    defaults: dict[str, Any]
+    help: str
+
+
+def command(study: Study, **defaults: Any) -> Command:
+    """The study under its own defaults and help line."""
+    return Command(study, defaults, study.HELP)
+
+
+STUDIES: dict[str, Command] = {
+    "reproduce": command(paper),
+    "one-episode": Command(
+        paper,
+        {
+            "episodes_per_update": 1,
+            "adam_eps": 1e-8,
+            "arms": ["rs", "reinforce", "reinforce_const", "reinforce_value"],
+            "out": Path("runs/one_episode"),
+        },
+        "benchmark 2c: the paper's protocol as Algorithm 1 is written (one episode per update, Adam eps 1e-8)",
+    ),
+    "risky-path": command(risky_path),
+    "robustness": command(robustness),
+    "defaults": command(defaults),
+    "rsppo-learning": command(rsppo_learning),
+    "zoo-check": command(zoo_check),
+}
+"""Every study by its command name."""

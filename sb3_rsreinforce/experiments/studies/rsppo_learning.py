@@ -1,0 +1,141 @@
+"""
+RSPPO against SB3's PPO, through the RL Zoo, at the same budget: does a small |beta| learn as PPO does?
+
+Each run trains one algorithm on one env with one seed, as a zoo user would: ``rsreinforce-zoo train --algo rsppo``
+with the shipped ``zoo_configs/rsppo.yml`` (rl_zoo3's tuned PPO settings plus beta), or ``--algo ppo`` with
+rl_zoo3's own ``ppo.yml``, at the env's budget. Then it evaluates the final model over ``EVAL_EPISODES`` episodes
+with deterministic actions (VecNormalize statistics included, through risk-eval's loader). Runs go through the
+experiment runner, so a rerun resumes. Writes a Markdown table to ``OUT/summary.md`` (mean, IQM with its 95% bootstrap
+interval, and each seed's mean) and prints it.
+
+    python -m sb3_rsreinforce.experiments rsppo-learning --envs CartPole-v1 Pendulum-v1 --seeds 3 --workers 2 \\
+        --out docs/results/rsppo/learning
+"""
+
+import argparse
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
+
+HELP = "RSPPO against SB3's PPO through the RL Zoo, at the zoo's budgets"
+OUT = "runs/rsppo_learning"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
+
+ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1")
+ALGOS = ("rsppo", "ppo")
+EVAL_EPISODES = 20
+
+
+@dataclass(frozen=True)
+class LearningRun:
+    """One algorithm, trained on one env with one seed at the env's zoo budget (or ``timesteps``)."""
+
+    env: str
+    algo: str
+    seed: int
+    timesteps: int | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}__seed{self.seed}" + (f"__{self.timesteps}steps" if self.timesteps else "")
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / self.env / f"{self.name}.json"
+
+    def train(self, out: Path) -> dict[str, Any]:
+        import yaml
+
+        from sb3_rsreinforce.zoo import config_path
+
+        if self.timesteps is None:
+            config = yaml.safe_load(config_path("rsppo.yml").read_text())  # PPO's budgets are rl_zoo3's: the same
+            steps = int(float(config[self.env]["n_timesteps"]))
+        else:
+            steps = self.timesteps
+        folder = out / "zoo" / self.env / self.name
+        start = time.perf_counter()
+        zoo_train(self.algo, self.env, self.seed, folder, steps)
+        trained = time.perf_counter()
+        returns = zoo_evaluate(self.algo, self.env, folder, EVAL_EPISODES, deterministic=True, seed=1000 + self.seed)
+        return {
+            "spec": asdict(self),
+            "timesteps": steps,
+            "train_seconds": round(trained - start, 1),
+            "returns": returns,
+            "mean": float(np.mean(returns)),
+        }
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        return len(record.get("returns", [])) == EVAL_EPISODES
+
+
+RUN = LearningRun
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Envs, algorithms, seeds and the budget."""
+    parser.add_argument("--envs", nargs="+", choices=ENVS, default=list(ENVS))
+    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    add_seed_arguments(parser, 3)
+    parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
+
+
+def runs(args: argparse.Namespace) -> list[LearningRun]:
+    """Per env and seed, each algorithm."""
+    return [
+        LearningRun(env, algo, seed, args.timesteps) for env in args.envs for seed in seed_range(args) for algo in args.algos
+    ]
+
+
+def table(records: Sequence[dict[str, Any]]) -> str:
+    """:return: the Markdown table: per env, algorithm and budget (in ``ENVS`` and ``ALGOS`` order), the seeds' means"""
+    lines = [
+        f"Deterministic evaluation of the final model over {EVAL_EPISODES} episodes; IQM over seeds [95% bootstrap].",
+        "",
+        "| env | algo | seeds | mean | IQM | per seed |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    budgets = sorted({r["spec"]["timesteps"] or 0 for r in records})  # 0: the zoo's budget
+    for env in ENVS:
+        for algo in ALGOS:
+            for budget in budgets:
+                runs = [
+                    r
+                    for r in records
+                    if (r["spec"]["env"], r["spec"]["algo"], r["spec"]["timesteps"] or 0) == (env, algo, budget)
+                ]
+                if not runs:
+                    continue
+                means = [r["mean"] for r in sorted(runs, key=seed_of)]
+                interval = iqm_with_interval(means)
+                iqm = f"{interval['iqm']:.1f} [{interval['ci_low']:.1f}, {interval['ci_high']:.1f}]"
+                per_seed = ", ".join(f"{m:.1f}" for m in means)
+                label = f"{algo} ({budget} steps)" if budget else algo
+                lines.append(f"| {env} | {label} | {len(means)} | {np.mean(means):.1f} | {iqm} | {per_seed} |")
+    return "\n".join(lines)
+
+
+def seed_of(record: dict[str, Any]) -> int:
+    return int(record["spec"]["seed"])
+
+
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.md``, the table (also printed); :return: the per-run means by env, algorithm and seed"""
+    text = table(records)
+    print(text)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.md").write_text(text + "\n")
+    summary: dict[str, Any] = {}
+    for record in records:
+        spec = record["spec"]
+        algo = f"{spec['algo']} ({spec['timesteps']} steps)" if spec["timesteps"] else spec["algo"]
+        summary.setdefault(spec["env"], {}).setdefault(algo, {})[str(spec["seed"])] = record["mean"]
+    return summary
