@@ -8,7 +8,9 @@ Each model is loaded the way rl_zoo3's ``enjoy`` loads it (its saved hyperparame
 statistics), evaluated with :func:`sb3_rsreinforce.common.evaluation.evaluate_risk` on the nominal env and on every
 value of every ``--perturb NAME=V1,V2,...`` (one parameter at a time, :mod:`sb3_rsreinforce.envs.perturbation`),
 and reported as a table, ``OUT/risk_eval.json`` and ``OUT/risk_eval.png`` (the empirical CDF of the returns of
-every model, one panel per env setting). ``--algo``, ``--exp-id`` and ``-f`` take one value or one per model.
+every model, one panel per env setting, a row per perturbed parameter). A value equal to the env's own is the nominal
+setting, evaluated once. ``--algo``, ``--exp-id`` and ``-f`` take one value or one per model; ``--exp-id 0`` is the
+latest experiment, and the table, the JSON and the figure name the one it resolved to.
 """
 
 import argparse
@@ -67,6 +69,21 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     return args
 
 
+def resolve_exp_id(algo: str, env_id: str, folder: str, exp_id: int) -> int:
+    """
+    :return: the experiment ``exp_id`` names: itself, or for 0 the latest one in ``folder`` (rl_zoo3's rule)
+    :raises ValueError: for 0, if ``folder`` holds no experiment of ``algo`` on ``env_id``
+    """
+    from rl_zoo3.utils import EnvironmentName, get_latest_run_id
+
+    if exp_id != 0:
+        return exp_id
+    latest = get_latest_run_id(os.path.join(folder, algo), EnvironmentName(env_id))
+    if latest == 0:
+        raise ValueError(f"no {algo} experiment on {env_id} in {os.path.join(folder, algo)}")
+    return latest
+
+
 def load(
     algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[str, Any], seed: int, n_envs: int = 1
 ) -> tuple[Any, Any]:
@@ -81,6 +98,7 @@ def load(
     from rl_zoo3.utils import EnvironmentName, get_model_path
 
     env_name = EnvironmentName(env_id)
+    exp_id = resolve_exp_id(algo, env_id, folder, exp_id)  # rl_zoo3 would print "Loading latest..." on every call
     _, model_path, log_path = get_model_path(exp_id, folder, algo, env_name)
     hyperparams, stats_path = get_saved_hyperparams(os.path.join(log_path, env_name), norm_reward=False, test_mode=True)
     env_kwargs = hyperparams.pop("env_kwargs", None) or {}
@@ -108,35 +126,65 @@ def load(
     return model, env
 
 
-def settings(perturbations: list[tuple[str, list[Any]]]) -> list[dict[str, Any]]:
-    """The nominal env, then one setting per value of each perturbed parameter."""
-    return [{}] + [{name: value} for name, values in perturbations for value in values]
+def nominal_values(env: Any, names: Sequence[str]) -> dict[str, Any]:
+    """
+    The unperturbed values of the parameters ``names`` in the (vectorised) test env ``env``.
+
+    :raises ValueError: a name the env does not have (the message lists the valid ones)
+    """
+    from sb3_rsreinforce.envs.perturbation import physics
+
+    return physics(env.get_attr("unwrapped", indices=[0])[0], *names)
+
+
+def settings(perturbations: list[tuple[str, list[Any]]], nominal: dict[str, Any]) -> list[dict[str, Any]]:
+    """
+    The nominal env, then one setting per value of each perturbed parameter, less the values equal to the nominal
+    one (those are the nominal setting: it is evaluated once).
+    """
+    return [{}] + [{name: value} for name, values in perturbations for value in values if value != nominal[name]]
 
 
 def setting_label(setting: dict[str, Any]) -> str:
     return "nominal" if not setting else ", ".join(f"{name}={value:g}" for name, value in setting.items())
 
 
-def plot_ecdfs(results: list[dict[str, Any]], output: Path) -> None:
-    """One panel per env setting, the empirical CDF of each model's returns in it, on one shared x-scale."""
+def plot_ecdfs(
+    results: list[dict[str, Any]], perturbations: list[tuple[str, list[Any]]], nominal: dict[str, Any], output: Path
+) -> None:
+    """
+    The empirical CDF of each model's returns, one panel per env setting: a row per perturbed parameter, its values
+    in order with the nominal one in its place (the nominal env's returns, marked so), all on one x-scale with tick
+    labels on every panel; the legend beside the panels.
+    """
     from matplotlib.figure import Figure
 
-    labels = list(dict.fromkeys(row["setting"] for row in results))
-    figure = Figure(figsize=(5.0 * min(len(labels), 3), 3.8 * -(-len(labels) // 3) + 0.6), layout="constrained")
-    axes = list(figure.subplots(-(-len(labels) // 3), min(len(labels), 3), squeeze=False, sharex=True, sharey=True).flat)
-    for axis, label in zip(axes, labels, strict=False):
-        for row in results:
-            if row["setting"] == label:
-                returns = np.sort(row["report"]["returns"])
-                axis.step(returns, np.arange(1, len(returns) + 1) / len(returns), where="post", label=row["model"])
-        axis.set_title(label)
-        axis.set_xlabel("episode return")
-        axis.set_ylabel("fraction of episodes with return <= x")
-        axis.grid(alpha=0.3)
-    for axis in axes[len(labels) :]:
-        axis.set_visible(False)  # the unused panels of the last row
-    handles, names = figure.axes[0].get_legend_handles_labels()
-    figure.legend(handles, names, loc="outside lower center", ncols=min(4, len(names)), fontsize="small")
+    rows: list[list[tuple[str, dict[str, Any]]]] = []  # per parameter: (title, setting) of each panel
+    for name, values in perturbations:
+        row = []
+        for value in sorted({*values, nominal[name]}):
+            is_nominal = value == nominal[name]
+            row.append((f"{name}={value:g}" + (" (nominal)" if is_nominal else ""), {} if is_nominal else {name: value}))
+        rows.append(row)
+    rows = rows or [[("nominal", {})]]
+    columns = max(len(row) for row in rows)
+    figure = Figure(figsize=(3.6 * columns + 2.4, 3.0 * len(rows) + 0.5), layout="constrained")
+    grid = figure.subplots(len(rows), columns, squeeze=False, sharex=True, sharey=True)
+    for row, panels in zip(grid, rows, strict=True):
+        for axis, (title, setting) in zip(row, panels, strict=False):
+            for result in results:
+                if result["perturbation"] == setting:
+                    returns = np.sort(result["report"]["returns"])
+                    axis.step(returns, np.arange(1, len(returns) + 1) / len(returns), where="post", label=result["model"])
+            axis.set_title(title, fontsize=10)
+            axis.tick_params(labelbottom=True, labelleft=True)  # shared scales, but every panel readable alone
+            axis.set_xlabel("episode return")
+            axis.grid(alpha=0.3)
+        row[0].set_ylabel("fraction of episodes\nwith return <= x")
+        for axis in row[len(panels) :]:
+            axis.set_visible(False)  # a parameter with fewer values than another
+    handles, names = grid[0][0].get_legend_handles_labels()
+    figure.legend(handles, names, loc="outside right upper", fontsize="small", title="model")
     figure.savefig(output, dpi=110)
 
 
@@ -144,17 +192,32 @@ def main(argv: Sequence[str]) -> None:
     """Evaluate every model in every setting; print the table, write the JSON and the PNG."""
     args = parse_args(argv)
     results: list[dict[str, Any]] = []
-    for algo, folder, exp_id in zip(args.algo, args.folder, args.exp_id, strict=True):
-        for setting in settings(args.perturb):
-            model, env = load(algo, args.env, folder, exp_id, setting, args.seed)
+    names = [name for name, _ in args.perturb]
+    nominal: dict[str, Any] = {}
+    for algo, folder, given_id in zip(args.algo, args.folder, args.exp_id, strict=True):
+        exp_id = resolve_exp_id(algo, args.env, folder, given_id)
+        print(f"{algo}: experiment {exp_id} of {os.path.join(folder, algo)}" + (" (the latest)" if given_id == 0 else ""))
+        name = f"{algo} ({Path(folder).name}, exp {exp_id})" if len(set(args.folder)) > 1 else f"{algo} (exp {exp_id})"
+        model, env = load(algo, args.env, folder, exp_id, {}, args.seed)
+        nominal = nominal or nominal_values(env, names)
+        for setting in settings(args.perturb, nominal):
+            if setting:
+                env.close()
+                model, env = load(algo, args.env, folder, exp_id, setting, args.seed)
             report: RiskReport = evaluate_risk(
                 model, env, args.n_episodes, args.deterministic, args.betas, args.alphas, seed=args.seed
             )
-            env.close()
-            name = f"{algo} ({Path(folder).name}, exp {exp_id})" if len(set(args.folder)) > 1 else f"{algo} (exp {exp_id})"
             results.append(
-                {"model": name, "setting": setting_label(setting), "perturbation": setting, "report": report.to_dict()}
+                {
+                    "model": name,
+                    "algo": algo,
+                    "exp_id": exp_id,
+                    "setting": setting_label(setting),
+                    "perturbation": setting,
+                    "report": report.to_dict(),
+                }
             )
+        env.close()
     alpha = min(args.alphas)
     print(f"| model | setting | episodes | mean | std | min | VaR {alpha:g} | CVaR {alpha:g} |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -165,6 +228,7 @@ def main(argv: Sequence[str]) -> None:
             f"| {r['var'][f'{alpha:g}']:.1f} | {r['cvar'][f'{alpha:g}']:.1f} |"
         )
     args.output.mkdir(parents=True, exist_ok=True)
-    (args.output / "risk_eval.json").write_text(json.dumps({"env": args.env, "results": results}, indent=2))
-    plot_ecdfs(results, args.output / "risk_eval.png")
+    document = {"env": args.env, "nominal": nominal, "results": results}
+    (args.output / "risk_eval.json").write_text(json.dumps(document, indent=2))
+    plot_ecdfs(results, args.perturb, nominal, args.output / "risk_eval.png")
     print(f"wrote {args.output / 'risk_eval.json'} and {args.output / 'risk_eval.png'}")

@@ -14,6 +14,7 @@ from sb3_rsreinforce import RSReinforce
 from sb3_rsreinforce.common.evaluation import RiskReport, evaluate_risk
 from sb3_rsreinforce.common.risk import value_at_risk
 from sb3_rsreinforce.envs import PhysicsPerturbation, RiskyChoiceEnv, set_physics
+from sb3_rsreinforce.envs.perturbation import physics
 
 RETURNS = [float(r) for r in range(1, 11)]  # 1, 2, ..., 10
 
@@ -117,3 +118,11 @@ def test_bad_perturbations_are_rejected_with_the_valid_names(env_id, parameters,
 def test_an_env_without_known_parameters_is_rejected():
     with pytest.raises(ValueError, match="no perturbable parameters known for RiskyChoiceEnv; known envs: AcrobotEnv"):
         set_physics(RiskyChoiceEnv(), length=1.0)
+
+
+def test_physics_reads_the_nominal_values_and_names_the_valid_parameters():
+    env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5)
+    assert physics(gym.make("CartPole-v1"), "length", "force_mag") == {"length": 0.5, "force_mag": 10.0}
+    assert physics(env, "length") == {"length": 1.5}  # what the env has now, through its wrappers
+    with pytest.raises(ValueError, match="CartPoleEnv has no perturbable parameter 'pole'; valid: length, masspole"):
+        physics(env, "pole")

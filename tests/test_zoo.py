@@ -306,12 +306,21 @@ def rsppo_trained(tmp_path_factory) -> Path:
 def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_trained, tmp_path):
     algos = ("rsreinforce", "ppo", "rsppo")
     args = ["--algo", *algos, "-f", str(trained), str(ppo_by_rl_zoo3), str(rsppo_trained), "--env", "CartPole-v1"]
-    args += ["-n", "5", "--perturb", "length=0.25,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
+    args += ["-n", "5", "--perturb", "length=0.25,0.5,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
     result = run_zoo("risk-eval", *args, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((tmp_path / "out" / "risk_eval.json").read_text())
     rows = {(row["model"].split(" ")[0], row["setting"]): row for row in report["results"]}
+    # length=0.5 is the env's own: the nominal setting, evaluated once
     assert set(rows) == {(algo, s) for algo in algos for s in ("nominal", "length=0.25", "length=2")}
+    assert len(report["results"]) == 9 and report["nominal"] == {"length": 0.5}
+    # exp 0 means the latest; the label names the experiment it resolved to, and says so once per model
+    assert {row["model"].split(", ")[-1] for row in report["results"]} == {"exp 1)"}
+    assert {row["exp_id"] for row in report["results"]} == {1}
+    assert [line for line in result.stdout.splitlines() if "experiment" in line.lower()] == [
+        f"{algo}: experiment 1 of {folder}/{algo} (the latest)"
+        for algo, folder in zip(algos, (trained, ppo_by_rl_zoo3, rsppo_trained), strict=True)
+    ]
     assert all(row["report"]["n_episodes"] == 5 for row in rows.values())
     assert set(rows["rsreinforce", "nominal"]["report"]["certainty_equivalent"]) == {"-0.01"}  # the model's own beta
     assert set(rows["rsppo", "nominal"]["report"]["certainty_equivalent"]) == {"-0.02"}

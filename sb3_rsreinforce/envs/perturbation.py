@@ -47,6 +47,29 @@ def _checked(name: str, value: Any, kind: type) -> Any:
     return float(value)
 
 
+def _valid_parameters(unwrapped: Any, names: Any) -> dict[str, type]:
+    """:return: the perturbable parameters of ``unwrapped``'s class; :raises ValueError: for a name not among them"""
+    kind = type(unwrapped).__name__
+    valid = PARAMETERS.get(kind)
+    if valid is None:
+        raise ValueError(f"no perturbable parameters known for {kind}; known envs: {', '.join(sorted(PARAMETERS))}")
+    for name in names:
+        if name not in valid:
+            raise ValueError(f"{kind} has no perturbable parameter {name!r}; valid: {', '.join(valid)}")
+    return valid
+
+
+def physics(env: gym.Env, *names: str) -> dict[str, Any]:
+    """
+    :param env: a Gymnasium env, wrapped or not
+    :param names: names from :data:`PARAMETERS` for the env's class
+    :return: their values in ``env.unwrapped`` (the nominal ones, before any :func:`set_physics`)
+    :raises ValueError: a name the env does not have (the message lists the valid ones)
+    """
+    _valid_parameters(env.unwrapped, names)
+    return {name: getattr(env.unwrapped, name) for name in names}
+
+
 def set_physics(env: gym.Env, **parameters: Any) -> dict[str, Any]:
     """
     Set physical parameters on ``env.unwrapped`` (and the ones derived from them).
@@ -59,12 +82,7 @@ def set_physics(env: gym.Env, **parameters: Any) -> dict[str, Any]:
     """
     unwrapped = env.unwrapped
     kind = type(unwrapped).__name__
-    valid = PARAMETERS.get(kind)
-    if valid is None:
-        raise ValueError(f"no perturbable parameters known for {kind}; known envs: {', '.join(sorted(PARAMETERS))}")
-    for name in parameters:
-        if name not in valid:
-            raise ValueError(f"{kind} has no perturbable parameter {name!r}; valid: {', '.join(valid)}")
+    valid = _valid_parameters(unwrapped, parameters)
     checked = {name: _checked(name, value, valid[name]) for name, value in parameters.items()}
     for name, value in checked.items():
         setattr(unwrapped, name, value)
