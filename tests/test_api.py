@@ -11,7 +11,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
+from sb3_rsreinforce import RSPPO, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
 
@@ -253,3 +253,21 @@ def test_gym_id_and_policy_class_are_accepted():
     model = RSReinforce(MlpPolicy, "CartPole-v1", n_episodes=1, seed=0)
     assert isinstance(model.env.observation_space, spaces.Box)
     assert model.learn(50).num_timesteps >= 50
+
+
+@pytest.mark.parametrize("algorithm", [RSReinforce, RSPPO], ids=lambda cls: cls.__name__)
+def test_a_cnn_policy_on_observations_that_are_not_images_is_one_clear_error(algorithm):
+    with pytest.raises(ValueError, match=r"policy='CnnPolicy' reads images .* use 'MlpPolicy'") as info:
+        algorithm("CnnPolicy", "Pendulum-v1")
+    assert len(str(info.value).splitlines()) == 1 and "Box([-1. -1. -8.]" in str(info.value)
+
+
+@pytest.mark.parametrize("algorithm", [RSReinforce, RSPPO], ids=lambda cls: cls.__name__)
+def test_loading_a_missing_file_names_it(algorithm, tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"^no saved model at '.*does_not_exist.zip': give the path"):
+        algorithm.load(tmp_path / "does_not_exist.zip")
+    with pytest.raises(FileNotFoundError, match=r"does_not_exist' \(nor '.*does_not_exist.zip'\)"):
+        algorithm.load(str(tmp_path / "does_not_exist"))
+    model = algorithm("MlpPolicy", "CartPole-v1", seed=0)
+    model.save(tmp_path / "saved")  # SB3 adds .zip; both spellings load
+    assert algorithm.load(tmp_path / "saved").seed == algorithm.load(tmp_path / "saved.zip").seed == 0

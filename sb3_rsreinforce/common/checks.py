@@ -2,8 +2,12 @@
 
 import math
 import numbers
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
+
+from gymnasium import spaces
 
 
 def check_real(name: str, value: Any, low: float = -math.inf, high: float = math.inf) -> float:
@@ -86,3 +90,44 @@ def check_baseline(value: Any) -> str | float | None:
     if isinstance(value, str) or isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"baseline must be None, 'none', 'beta', 'value' or a finite real number (a constant); got {value!r}")
     return check_real("baseline", value)
+
+
+def check_policy_observations(policy_class: type, observation_space: spaces.Space, policy_kwargs: dict[str, Any]) -> None:
+    """
+    A CNN policy with SB3's NatureCNN needs image observations: say so at construction, where NatureCNN would fail an
+    assertion deep inside the policy.
+
+    :param policy_class: the policy's class (``CnnPolicy`` resolved)
+    :param observation_space: the env's observation space
+    :param policy_kwargs: the policy's keyword arguments (a ``features_extractor_class`` of the user's own is left alone)
+    :raises ValueError: a CNN policy on observations that are not images
+    """
+    from stable_baselines3.common.policies import ActorCriticCnnPolicy
+    from stable_baselines3.common.preprocessing import is_image_space
+
+    if not (isinstance(policy_class, type) and issubclass(policy_class, ActorCriticCnnPolicy)):
+        return
+    if "features_extractor_class" in policy_kwargs:
+        return
+    normalized = not policy_kwargs.get("normalize_images", True)
+    if not is_image_space(observation_space, check_channels=False, normalized_image=normalized):
+        raise ValueError(
+            f"policy='CnnPolicy' reads images (SB3's NatureCNN: a Box of uint8 pixels, shaped (H, W, C) or (C, H, W)), "
+            f"but the env's observations are {observation_space}: use 'MlpPolicy', or pass "
+            "policy_kwargs=dict(features_extractor_class=...)"
+        )
+
+
+def check_model_path(path: Any) -> None:
+    """
+    :param path: what ``load`` was given: a file path (with or without ``.zip``), or an open file
+    :raises FileNotFoundError: naming the path, if neither it nor ``path + ".zip"`` is a file (SB3 would name the
+        ``.zip.zip`` it tried last)
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        return
+    given = Path(path)
+    if given.is_file() or (given.suffix != ".zip" and given.with_name(given.name + ".zip").is_file()):
+        return
+    tried = "" if given.suffix == ".zip" else f" (nor {str(path) + '.zip'!r})"
+    raise FileNotFoundError(f"no saved model at {str(path)!r}{tried}: give the path of a file written by save()")

@@ -13,7 +13,8 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_rsreinforce.common.checks import check_bool, check_real
+from sb3_rsreinforce.common.base import CheckedLoad
+from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real
 from sb3_rsreinforce.common.entropic import check_exponent, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
@@ -52,7 +53,7 @@ def actor_parameters(policy: ActorCriticPolicy) -> list[th.nn.Parameter]:
     return [parameter for parameter in policy.parameters() if id(parameter) not in own]
 
 
-class RSPPO(RiskLogging, PPO):
+class RSPPO(CheckedLoad, RiskLogging, PPO):
     """
     Risk-sensitive Proximal Policy Optimization: PPO (clip version) for the recursive entropic criterion
     ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.
@@ -199,6 +200,10 @@ class RSPPO(RiskLogging, PPO):
             device=device,
             _init_setup_model=_init_setup_model,
         )
+
+    def _setup_model(self) -> None:
+        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
+        super()._setup_model()
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int

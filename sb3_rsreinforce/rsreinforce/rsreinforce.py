@@ -12,8 +12,16 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_rsreinforce.common.base import CheckedLoad
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
-from sb3_rsreinforce.common.checks import check_bool, check_learning_rate, check_positive_int, check_positive_real, check_real
+from sb3_rsreinforce.common.checks import (
+    check_bool,
+    check_learning_rate,
+    check_policy_observations,
+    check_positive_int,
+    check_positive_real,
+    check_real,
+)
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
 from sb3_rsreinforce.common.policies import sample_actions
@@ -60,7 +68,7 @@ def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
 
 
-class RSReinforce(RiskLogging):
+class RSReinforce(CheckedLoad, RiskLogging):
     """
     Risk-sensitive REINFORCE: a Monte Carlo policy gradient for the exponential criterion
     ``J_beta = E[beta * exp(beta * R(tau))]``.
@@ -274,6 +282,7 @@ class RSReinforce(RiskLogging):
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
 
+        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
         buffer_class: type[EpisodeRolloutBuffer] = self.rollout_buffer_class or EpisodeRolloutBuffer  # type: ignore[assignment]
         self.rollout_buffer_class = buffer_class  # type: ignore[assignment]
         self.rollout_buffer = buffer_class(
