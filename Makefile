@@ -1,5 +1,5 @@
 SHELL := /bin/bash
-.PHONY: pytest fast type lint format doc ci
+.PHONY: pytest fast type lint format doc doc-screenshots sb3-tests ci
 
 pytest:
 	python -m pytest
@@ -20,6 +20,10 @@ format:
 
 doc:
 	python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+# opt-in, slow: the docs in headless Chromium at 1280 px (needs Debian's chromium and `pip install playwright`)
+doc-screenshots:
+	python docs/screenshots.py
 
 ci:
 	bash .ci/run

@@ -7,7 +7,14 @@ author = "sb3-rsreinforce contributors"
 copyright = "2026, sb3-rsreinforce contributors"
 version = release = sb3_rsreinforce.__version__
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon", "sphinx.ext.viewcode", "sphinx.ext.mathjax"]
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.viewcode",
+    "sphinx.ext.mathjax",
+    "sphinx_copybutton",  # a copy button on every code block, as SB3's docs have
+]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 # results/ holds the reproduction's own outputs (summary.md is a generated table, linked from the guide).
@@ -23,6 +30,12 @@ autodoc_default_options = {"show-inheritance": True}
 # our own pages and headings are, and a broken one is a warning, an error under -W.
 nitpicky = False
 
-html_theme = "alabaster"
+# SB3's own theme. Its tables scroll sideways when wider than the page; custom.css lets their cells wrap, so that a
+# table is as wide as the page where its text allows.
+html_theme = "sphinx_rtd_theme"
 html_static_path = ["_static"]
-html_theme_options = {"description": "Risk-sensitive REINFORCE for Stable-Baselines3", "fixed_sidebar": True}
+html_css_files = ["custom.css"]
+html_theme_options = {"navigation_depth": 2, "collapse_navigation": False}
+html_title = "sb3-rsreinforce: risk-sensitive RL for Stable-Baselines3"
+copybutton_prompt_text = r"\$ "  # the copied text leaves a shell prompt out
+copybutton_prompt_is_regexp = True
