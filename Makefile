@@ -25,5 +25,9 @@ doc:
 doc-screenshots:
 	python docs/screenshots.py
 
+# opt-in, slow (2 min): SB3's own tests with RSReinforce in A2C's place and RSPPO in PPO's, at beta -0.01 and 0
+sb3-tests:
+	python tests/sb3_suite.py
+
 ci:
 	bash .ci/run

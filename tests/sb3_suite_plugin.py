@@ -1,0 +1,65 @@
+"""
+A pytest plugin for ``tests/sb3_suite.py``: SB3's own tests, with one of our algorithms in its SB3 parent's place.
+
+``SB3_SUITE_ALGO`` names ours (``rsreinforce``, in A2C's place; ``rsppo``, in PPO's), ``SB3_SUITE_BETA`` its beta.
+Loaded with ``-p`` before SB3's test modules import ``stable_baselines3``'s names, it rebinds the parent's name there,
+so every ``A2C(...)`` or ``PPO(...)`` of the tests builds ours; then only the tests that use that name are kept.
+"""
+
+import inspect
+import os
+from typing import Any
+
+import pytest
+import stable_baselines3
+from stable_baselines3 import A2C, PPO
+
+from sb3_rsreinforce import RSPPO, RSReinforce
+
+BETA = float(os.environ.get("SB3_SUITE_BETA", "-0.01"))
+
+
+class RSReinforceInA2CsPlace(RSReinforce):
+    """
+    RSReinforce called as A2C is: A2C's arguments, positional or not, bound to A2C's signature; those RSReinforce has
+    no use for (``n_steps``, ``gae_lambda``, ``use_rms_prop``, ``rms_prop_eps``, ``normalize_advantage``: a rollout
+    is whole episodes, without a critic) are dropped, and beta is ``SB3_SUITE_BETA``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        bound = inspect.signature(A2C.__init__).bind(self, *args, **kwargs).arguments
+        bound.pop("self")
+        ours = inspect.signature(RSReinforce.__init__).parameters
+        super().__init__(**{"beta": BETA, **{name: value for name, value in bound.items() if name in ours}})
+
+
+class RSPPOInPPOsPlace(RSPPO):
+    """RSPPO with ``SB3_SUITE_BETA`` for its beta: PPO's arguments mean the same for it."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{"beta": BETA, **kwargs})
+
+
+PLACES = {"rsreinforce": ("A2C", RSReinforceInA2CsPlace), "rsppo": ("PPO", RSPPOInPPOsPlace)}
+PARENT, OURS = PLACES[os.environ.get("SB3_SUITE_ALGO", "rsreinforce")]
+setattr(stable_baselines3, PARENT, OURS)
+
+
+def uses_ours(item: pytest.Item) -> bool:
+    """Whether a test builds our algorithm: as a parameter, or by the parent's name in its body."""
+    callspec = getattr(item, "callspec", None)
+    if callspec is not None and any(value is OURS for value in callspec.params.values()):
+        return True
+    function = getattr(item, "function", None)
+    if function is None or (callspec is not None and "model_class" in callspec.params):
+        return False  # parametrized over algorithms, and this one is another algorithm's
+    return f"{PARENT}(" in inspect.getsource(function) or f"{PARENT}.load" in inspect.getsource(function)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    kept = [item for item in items if uses_ours(item)]
+    config.hook.pytest_deselected(items=[item for item in items if item not in kept])
+    items[:] = kept
+
+
+__all__ = ["PPO", "RSPPOInPPOsPlace", "RSReinforceInA2CsPlace"]
