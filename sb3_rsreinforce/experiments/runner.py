@@ -83,6 +83,20 @@ def run_all(specs: Sequence[Run], out: Path, workers: int, backend: str = "local
         raise SweepFailed(failures, len(pending))
 
 
+def write_summary(out: Path, markdown: str, document: Any = None, echo: bool = False) -> None:
+    """
+    A study's summary: ``out/summary.md`` and, when ``document`` is given, ``out/summary.json`` (indented JSON).
+
+    :param echo: also print the Markdown (a short table)
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    if document is not None:
+        (out / "summary.json").write_text(json.dumps(document, indent=2))
+    (out / "summary.md").write_text(markdown)
+    if echo:
+        print(markdown, end="")
+
+
 def read_records(run_class: type, out: Path) -> list[dict[str, Any]]:
     """
     Every finished run's record under ``out/runs``, in the order of their paths. A file that is partial, corrupt, of

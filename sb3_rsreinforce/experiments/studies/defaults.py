@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 
 HELP = "which estimator default: raw, centred and value-baseline weights"
 OUT = "runs/defaults"
@@ -156,10 +156,7 @@ def table(records: Sequence[dict[str, Any]]) -> str:
 
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``summary.md``, the table (also printed); :return: the per-run means by setting, arm and seed"""
-    text = table(records)
-    print(text)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.md").write_text(text + "\n")
+    write_summary(out, table(records) + "\n", echo=True)
     summary: dict[str, Any] = {}
     for record in records:
         summary.setdefault(record["setting"], {}).setdefault(record["arm"], {})[str(record["seed"])] = record["mean"]

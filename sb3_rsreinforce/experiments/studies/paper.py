@@ -32,7 +32,6 @@ or corrupt ones. Then ``OUT`` gets ``results.csv``, ``learning_curves.png``, ``b
 
 import argparse
 import csv
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -45,7 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from torch import nn
 
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS
-from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.statistics import bootstrap_band, episodes_to_threshold, iqm_with_interval, moving_average
 from sb3_rsreinforce.zoo import config_path
 
@@ -462,6 +461,5 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
         if plot_curves(rows, out, sweep=sweep) is None:
             stale.unlink(missing_ok=True)  # a figure of runs no longer there would mislead
     summary = summarize(read_csv(out / "results.csv"))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    (out / "summary.md").write_text(summary_markdown(summary))
+    write_summary(out, summary_markdown(summary), summary)
     return summary

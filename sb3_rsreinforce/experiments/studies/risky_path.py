@@ -20,7 +20,6 @@ Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta *
 """
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -29,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import add_seed_arguments
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, write_summary
 
 HELP = "benchmark 2a: learned routes on SlipperyGridEnv against the exact DP"
 OUT = "runs/risky_path"
@@ -290,7 +289,6 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
     switch = switch_beta()
     summary = summarize(records)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps({"switch_beta": switch, "groups": summary}, indent=2))
-    (out / "summary.md").write_text(summary_markdown(summary, switch))
+    write_summary(out, summary_markdown(summary, switch), {"switch_beta": switch, "groups": summary})
     plot(summary, switch, out / "risky_path.png")
     return summary

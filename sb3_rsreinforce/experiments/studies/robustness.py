@@ -13,7 +13,6 @@ asked for, ``rsppo`` at each of ``BETAS`` (the shipped ``rsppo.yml``: rl_zoo3's 
 """
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -22,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import add_seed_arguments
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, write_summary
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
 HELP = "benchmark 2b: models trained on nominal physics, evaluated on perturbed physics"
@@ -272,8 +271,7 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
     summary = summarize(records)
     out.mkdir(parents=True, exist_ok=True)
     sweeps = {"nominal": NOMINAL, "multiples": MULTIPLES}
-    (out / "summary.json").write_text(json.dumps({"sweeps": sweeps, "summary": summary}, indent=2))
-    (out / "summary.md").write_text(summary_markdown(summary))
+    write_summary(out, summary_markdown(summary), {"sweeps": sweeps, "summary": summary})
     for env in summary:
         plot_heatmaps(summary, env, out / f"heatmap_{env}.png")
     return summary

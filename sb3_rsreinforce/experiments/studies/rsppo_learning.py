@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.statistics import iqm_with_interval
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
@@ -129,10 +129,7 @@ def seed_of(record: dict[str, Any]) -> int:
 
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``summary.md``, the table (also printed); :return: the per-run means by env, algorithm and seed"""
-    text = table(records)
-    print(text)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.md").write_text(text + "\n")
+    write_summary(out, table(records) + "\n", echo=True)
     summary: dict[str, Any] = {}
     for record in records:
         spec = record["spec"]

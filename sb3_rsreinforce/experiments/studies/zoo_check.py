@@ -10,7 +10,6 @@ with sampled actions. ``summary.md`` is the table of the RL Zoo page.
 """
 
 import argparse
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -19,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
 HELP = "the shipped zoo entries, trained through rl_zoo3 and evaluated"
@@ -141,9 +140,5 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
         row["seeds"].append(spec["seed"])
         row.setdefault("deterministic", []).append(float(np.mean(record["deterministic"])))
         row.setdefault("sampled", []).append(float(np.mean(record["sampled"])))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    text = summary_markdown(summary)
-    print(text, end="")
-    (out / "summary.md").write_text(text)
+    write_summary(out, summary_markdown(summary), summary, echo=True)
     return summary
