@@ -315,11 +315,15 @@ def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_
     assert set(rows) == {(algo, s) for algo in algos for s in ("nominal", "length=0.25", "length=2")}
     assert len(report["results"]) == 9 and report["nominal"] == {"length": 0.5}
     # exp 0 means the latest; the label names the experiment it resolved to, and says so once per model
-    assert {row["model"].split(", ")[-1] for row in report["results"]} == {"exp 1)"}
-    assert {row["exp_id"] for row in report["results"]} == {1}
+    folders = dict(zip(algos, (trained, ppo_by_rl_zoo3, rsppo_trained), strict=True))
+    latest = {
+        algo: max(int(p.name.rsplit("_", 1)[1]) for p in (folder / algo).glob("CartPole-v1_*"))
+        for algo, folder in folders.items()
+    }
+    for row in report["results"]:
+        assert row["exp_id"] == latest[row["algo"]] and row["model"].endswith(f"exp {latest[row['algo']]})")
     assert [line for line in result.stdout.splitlines() if "experiment" in line.lower()] == [
-        f"{algo}: experiment 1 of {folder}/{algo} (the latest)"
-        for algo, folder in zip(algos, (trained, ppo_by_rl_zoo3, rsppo_trained), strict=True)
+        f"{algo}: experiment {latest[algo]} of {folder}/{algo} (the latest)" for algo, folder in folders.items()
     ]
     assert all(row["report"]["n_episodes"] == 5 for row in rows.values())
     assert set(rows["rsreinforce", "nominal"]["report"]["certainty_equivalent"]) == {"-0.01"}  # the model's own beta
