@@ -14,9 +14,9 @@ from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox, IdentityE
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_rsreinforce import RSPPO
-from sb3_rsreinforce.common.entropic import linex_loss
+from sb3_rsreinforce.common.entropic import critic_loss, linex_loss
 from sb3_rsreinforce.common.maths import ExponentialWeightError
-from sb3_rsreinforce.rsppo.rsppo import actor_parameters, critic_loss
+from sb3_rsreinforce.rsppo.rsppo import actor_parameters
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 
 SMALL = {"n_steps": 64, "batch_size": 32, "n_epochs": 2, "seed": 3, "device": "cpu", "policy_kwargs": {"net_arch": [16]}}

@@ -1,5 +1,6 @@
 """
-The recursive entropic criterion of an actor-critic, as pure NumPy functions.
+The recursive entropic criterion of the critics (RSPPO's, RSDQN's), as pure NumPy functions, and the one torch loss
+the critics train with (:func:`critic_loss`).
 
 In certainty-equivalent units, the value of a state under a policy is
 
@@ -19,6 +20,7 @@ only beta times a TD error (or a sum of TD errors) is exponentiated.
 """
 
 import numpy as np
+import torch as th
 
 from sb3_rsreinforce.common.maths import FLOAT32_MAX, ExponentialWeightError
 
@@ -104,3 +106,20 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
     exponents = beta * np.asarray(td_sums, dtype=np.float64)
     check_exponent(exponents, beta, "the sum of earlier TD errors")
     return np.exp(exponents)
+
+
+def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
+    """
+    Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
+    ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
+
+    :param errors: ``y - V``, the critic's targets minus its predictions
+    :param beta: the risk parameter
+    :return: a scalar tensor, float32
+    :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
+    """
+    if beta == 0:
+        return (errors**2).mean()
+    u = beta * errors.double()
+    check_exponent(u.detach().max().cpu().numpy(), beta, "critic error")  # one number leaves the device, not the batch
+    return (2 * (th.expm1(u) - u).mean() / beta**2).float()

@@ -1,6 +1,6 @@
 """
-What RSReinforce and RSPPO add to SB3's logger: risk statistics of the returns, and, once per TensorBoard run, the
-"Risk" custom-scalars layout and the run's HParams.
+What every algorithm of the package (RSReinforce, RSPPO, RSDQN) adds to SB3's logger: risk statistics of the
+returns, and, once per TensorBoard run, the "Risk" custom-scalars layout and the run's HParams.
 """
 
 from collections.abc import Iterable
@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import HParam, Logger, TensorBoardOutputFormat
-from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.type_aliases import MaybeCallback
 
 from sb3_rsreinforce.common.risk import return_statistics
@@ -69,9 +69,10 @@ def write_run_header(logger: Logger, hparams: dict[str, Any], written_run: str |
     return written_run
 
 
-class RiskLogging(OnPolicyAlgorithm):
+class RiskLogging(BaseAlgorithm):
     """
-    The logging that both algorithms add to SB3's: at every dump, the risk statistics of the returns in the window of
+    The logging that every algorithm of the package adds to SB3's (on-policy and off-policy alike, placed before the
+    SB3 parent in the bases): at every dump, the risk statistics of the returns in the window of
     ``rollout/ep_rew_mean`` (the Monitor's undiscounted episode returns): ``rollout/ep_rew_std``,
     ``rollout/ep_rew_min``, ``rollout/ep_rew_cvar`` and ``rollout/ep_rew_certainty_equiv``; and once per TensorBoard
     run, the "Risk" layout and the HParams of :meth:`risk_hparams`. Subclasses set ``beta`` and ``cvar_alpha``.
@@ -85,15 +86,15 @@ class RiskLogging(OnPolicyAlgorithm):
         """:return: the run's hyperparameters, for TensorBoard's HParams tab"""
         raise NotImplementedError
 
-    def dump_logs(self, iteration: int = 0) -> None:
+    def dump_logs(self, *args: Any) -> None:
         """
         Write the log, with the risk statistics of the returns.
 
-        :param iteration: Current logging iteration
+        :param args: the parent's (an on-policy algorithm's ``iteration``; none off-policy)
         """
         assert self.ep_info_buffer is not None
         record_return_statistics(self.logger, self.ep_info_buffer, self.beta, self.cvar_alpha)
-        super().dump_logs(iteration)
+        super().dump_logs(*args)
 
     def _setup_learn(
         self,

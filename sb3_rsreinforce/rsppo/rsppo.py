@@ -15,27 +15,10 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.base import CheckedLoad
 from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real
-from sb3_rsreinforce.common.entropic import check_exponent, risk_sensitive_advantage, td_sums_before, tilting_weights
+from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
-
-
-def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
-    """
-    Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
-    ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
-
-    :param errors: ``y - V``, the critic's targets minus its predictions
-    :param beta: the risk parameter
-    :return: a scalar tensor, float32
-    :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
-    """
-    if beta == 0:
-        return (errors**2).mean()
-    u = beta * errors.double()
-    check_exponent(u.detach().max().cpu().numpy(), beta, "critic error")  # one number leaves the device, not the batch
-    return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 
 def actor_parameters(policy: ActorCriticPolicy) -> list[th.nn.Parameter]:

@@ -7,6 +7,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import obs_as_tensor
@@ -68,7 +69,7 @@ def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
 
 
-class RSReinforce(CheckedLoad, RiskLogging):
+class RSReinforce(CheckedLoad, RiskLogging, OnPolicyAlgorithm):
     """
     Risk-sensitive REINFORCE: a Monte Carlo policy gradient for the exponential criterion
     ``J_beta = E[beta * exp(beta * R(tau))]``.
