@@ -3,12 +3,12 @@
 import inspect
 
 import pytest
-from stable_baselines3 import PPO
+from stable_baselines3 import DQN, PPO
 
-from sb3_rsreinforce import RSPPO
+from sb3_rsreinforce import RSDQN, RSPPO
 
-SUBCLASSES = [(RSPPO, PPO)]
-"""Every (risk-sensitive member, SB3 parent) pair; RSDQN and RSSAC join it."""
+SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN)]
+"""Every (risk-sensitive member, SB3 parent) pair; RSSAC joins it."""
 
 
 def positional(cls: type) -> list[inspect.Parameter]:

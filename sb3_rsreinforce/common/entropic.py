@@ -123,3 +123,91 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     u = beta * errors.double()
     check_exponent(u.detach().max().cpu().numpy(), beta, "critic error")  # one number leaves the device, not the batch
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
+
+
+def soft_max_ce(targets: np.ndarray, probabilities: np.ndarray, beta: float, axis: int = -1) -> np.ndarray:
+    """
+    ``(1/beta) log sum_i p_i exp(beta y_i)`` along ``axis``, in log space (the expectation at ``beta == 0``): the
+    certainty equivalent of the targets ``y`` under the probabilities ``p``.
+    """
+    y, p = np.asarray(targets, dtype=np.float64), np.asarray(probabilities, dtype=np.float64)
+    if beta == 0:
+        return np.sum(p * y, axis=axis)
+    scaled = np.where(p > 0, beta * y, -np.inf)
+    top = np.max(scaled, axis=axis, keepdims=True)
+    return (np.squeeze(top, axis) + np.log(np.sum(p * np.exp(scaled - top), axis=axis))) / beta
+
+
+def q_targets(rewards: np.ndarray, terminal: np.ndarray, q: np.ndarray, gamma: float) -> np.ndarray:
+    """
+    DQN's one-step targets of every transition of a tabular model, ``r + gamma max_a' Q(s', a')`` (0 after a terminal).
+
+    :param rewards: ``R[s, a, s']``
+    :param terminal: ``terminal[s']``, whether s' ends the episode
+    :param q: ``Q[s, a]``
+    :param gamma: the discount factor
+    :return: ``y[s, a, s']``
+    """
+    next_values = np.where(terminal, 0.0, np.max(q, axis=1))
+    return rewards + gamma * next_values[None, None, :]
+
+
+def entropic_q_backup(
+    probabilities: np.ndarray, rewards: np.ndarray, terminal: np.ndarray, q: np.ndarray, beta: float, gamma: float
+) -> np.ndarray:
+    """
+    The entropic Bellman optimality operator, ``(1/beta) log E[exp(beta (r + gamma max_a' Q(s', a')))]`` per (s, a).
+
+    :param probabilities: ``P[s, a, s']``
+    :param rewards: ``R[s, a, s']``
+    :param terminal: ``terminal[s']``
+    :param q: ``Q[s, a]``
+    :param beta: the risk parameter
+    :param gamma: the discount factor
+    :return: the backed-up ``Q[s, a]``
+    """
+    return soft_max_ce(q_targets(rewards, terminal, q, gamma), probabilities, beta)
+
+
+def expected_linex_step(
+    probabilities: np.ndarray, rewards: np.ndarray, terminal: np.ndarray, q: np.ndarray, beta: float, gamma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    The expected negative gradient of the LinEx loss ``L(u) = (exp(beta u) - 1 - beta u) / beta^2`` of the TD errors
+    ``u = y - Q(s, a)`` (the target held fixed, as DQN holds it): ``E[(exp(beta u) - 1) / beta]`` per (s, a), the
+    mean risk-sensitive TD error. It is 0 exactly where ``Q`` is the entropic backup of itself. Also the loss's
+    curvature there, ``E[exp(beta u)]``.
+
+    :return: ``(g[s, a], curvature[s, a])``: the step a critic takes in expectation (times its learning rate)
+    """
+    errors = q_targets(rewards, terminal, q, gamma) - q[:, :, None]
+    step = np.sum(probabilities * risk_sensitive_advantage(errors, beta), axis=2)
+    return step, 1.0 + beta * step  # E[exp(beta u)] = 1 + beta E[(exp(beta u) - 1) / beta]
+
+
+def linex_q_iteration(
+    probabilities: np.ndarray,
+    rewards: np.ndarray,
+    terminal: np.ndarray,
+    beta: float,
+    gamma: float,
+    learning_rate: float = 0.5,
+    tol: float = 1e-10,
+    max_iter: int = 200_000,
+) -> np.ndarray:
+    """
+    Tabular Q-learning with the LinEx loss on the expected update (no sampling), from ``Q = 0``: every (s, a) moves
+    along the expected negative gradient, ``Q += lr * E[(exp(beta u) - 1) / beta] / max(1, E[exp(beta u)])``, until
+    the gradient is below ``tol``. Dividing by the curvature where it exceeds 1 keeps an exponentially large error
+    from overshooting; it leaves the direction, and the fixed point, as they are: the entropic optimal ``Q*``.
+
+    :return: ``Q[s, a]``
+    :raises RuntimeError: if it has not converged after ``max_iter`` steps
+    """
+    q = np.zeros(probabilities.shape[:2])
+    for _ in range(max_iter):
+        step, curvature = expected_linex_step(probabilities, rewards, terminal, q, beta, gamma)
+        if np.max(np.abs(step)) < tol:
+            return q
+        q = q + learning_rate * step / np.maximum(1.0, curvature)
+    raise RuntimeError(f"LinEx Q-iteration did not converge in {max_iter} steps (beta = {beta}, gamma = {gamma})")

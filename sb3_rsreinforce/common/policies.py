@@ -1,5 +1,9 @@
-"""Action sampling for the collector, with a fast path for SB3's categorical ``ActorCriticPolicy``."""
+"""Torch helpers of the algorithms: action sampling for the collector (with a fast path for SB3's categorical
+``ActorCriticPolicy``), and the gradient's norm in float64."""
 
+from collections.abc import Iterable
+
+import numpy as np
 import torch as th
 from stable_baselines3.common.distributions import CategoricalDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
@@ -27,3 +31,18 @@ def sample_actions(policy: ActorCriticPolicy, obs: th.Tensor | dict[str, th.Tens
         logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
         return th.multinomial(th.softmax(logits, dim=-1), 1, True).squeeze(-1)
     return policy.get_distribution(obs).get_actions()
+
+
+LARGEST_GRADIENT_NORM = float(np.sqrt(np.finfo(np.float32).max))
+"""Beyond this the square of the gradient overflows float32 (Adam's second moment, the norm clip_grad_norm_ computes)."""
+
+
+def gradient_norm(parameters: Iterable[th.nn.Parameter]) -> float:
+    """
+    The gradients' total 2-norm, computed in float64: ``clip_grad_norm_``'s float32 norm overflows to inf for large
+    weights, and its clip coefficient ``inf / inf`` then turns every gradient into NaN.
+
+    :param parameters: the policy's parameters, after ``backward()``
+    """
+    norms = [th.linalg.vector_norm(p.grad.detach().double()) for p in parameters if p.grad is not None]
+    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0

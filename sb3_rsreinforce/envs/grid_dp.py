@@ -109,3 +109,22 @@ def route_name(env: SlipperyGridEnv, policy: np.ndarray) -> str:
     if rows == {start_row}:
         return "short"
     return "safe" if start_row not in rows else "other"
+
+
+def model(env: SlipperyGridEnv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    The grid as a tabular model, for the tabular maths of :mod:`sb3_rsreinforce.common.entropic`.
+
+    :return: ``P[s, a, s']``, ``R[s, a, s']`` and ``terminal[s']``; a terminal cell's actions stay put with reward 0
+    """
+    probabilities = np.zeros((env.n_cells, 4, env.n_cells))
+    rewards = np.zeros((env.n_cells, 4, env.n_cells))
+    for cell in range(env.n_cells):
+        for action in range(4):
+            if env.terminal(cell):
+                probabilities[cell, action, cell] = 1.0
+                continue
+            for p, following, reward in env.transitions(cell, action):
+                probabilities[cell, action, following] += p
+                rewards[cell, action, following] = reward  # one reward per (s, a, s') on this grid
+    return probabilities, rewards, np.array([env.terminal(c) for c in range(env.n_cells)])

@@ -1,5 +1,4 @@
 import warnings
-from collections.abc import Iterable
 from dataclasses import fields, replace
 from typing import Any, ClassVar, TypeVar
 
@@ -25,25 +24,11 @@ from sb3_rsreinforce.common.checks import (
 )
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
-from sb3_rsreinforce.common.policies import sample_actions
+from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm, sample_actions
 from sb3_rsreinforce.common.risk import kish_ess
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSReinforce = TypeVar("SelfRSReinforce", bound="RSReinforce")
-
-LARGEST_GRADIENT_NORM = float(np.sqrt(np.finfo(np.float32).max))
-"""Beyond this the square of the gradient overflows float32 (Adam's second moment, the norm clip_grad_norm_ computes)."""
-
-
-def gradient_norm(parameters: Iterable[th.nn.Parameter]) -> float:
-    """
-    The gradients' total 2-norm, computed in float64: ``clip_grad_norm_``'s float32 norm overflows to inf for large
-    weights, and its clip coefficient ``inf / inf`` then turns every gradient into NaN.
-
-    :param parameters: the policy's parameters, after ``backward()``
-    """
-    norms = [th.linalg.vector_norm(p.grad.detach().double()) for p in parameters if p.grad is not None]
-    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
 
 
 def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:

@@ -1,0 +1,170 @@
+"""RSDQN: DQN exactly at beta = 0, the LinEx critic's exact fixed point (tabular, against the DP), the certainty
+equivalents it learns, SB3's contract and clear errors."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import DQN
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from sb3_rsreinforce import RSDQN
+from sb3_rsreinforce.common import entropic
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.envs import RiskyChoiceEnv, SlipperyGridEnv, grid_dp
+
+SMALL = {
+    "learning_starts": 100, "buffer_size": 5000, "target_update_interval": 200, "seed": 3, "device": "cpu",
+    "policy_kwargs": {"net_arch": [16]},
+}  # fmt: skip
+
+
+def test_at_beta_zero_rsdqn_is_dqn_seed_for_seed():
+    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, **SMALL).learn(600)
+    theirs = DQN("MlpPolicy", "CartPole-v1", **SMALL).learn(600)
+    for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
+        assert th.equal(mine, reference)
+    assert ours._n_updates == theirs._n_updates == 125
+
+
+def test_dqns_positional_call_means_the_same_for_rsdqn():
+    arguments = ("MlpPolicy", "CartPole-v1", 5e-4, 2000, 50, 16, 0.5, 0.9, 2, 3)
+    names = ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "gradient_steps")
+    dqn, rsdqn = DQN(*arguments), RSDQN(*arguments)
+    assert [getattr(rsdqn, name) for name in names] == [getattr(dqn, name) for name in names] == [
+        5e-4, 2000, 50, 16, 0.5, 0.9, 3
+    ]  # fmt: skip
+    assert rsdqn.train_freq == dqn.train_freq and rsdqn.beta == -0.01
+
+
+def one_step_gamble() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """RiskyChoiceEnv as a tabular model: in state 0, action 0 pays 1, action 1 pays 0 or 2.4; 1 and 2 are terminal."""
+    probabilities = np.zeros((3, 2, 3))
+    rewards = np.zeros((3, 2, 3))
+    probabilities[0, 0, 2], rewards[0, 0, 2] = 1.0, 1.0
+    probabilities[0, 1, 1], probabilities[0, 1, 2], rewards[0, 1, 2] = 0.5, 0.5, 2.4
+    probabilities[1, :, 1] = probabilities[2, :, 2] = 1.0  # terminals stay put
+    return probabilities, rewards, np.array([False, True, True])
+
+
+@pytest.mark.parametrize("beta", [-1.0, -0.1, 0.5])
+def test_linex_q_iteration_of_a_one_step_gamble_gives_its_certainty_equivalents_by_hand(beta):
+    probabilities, rewards, terminal = one_step_gamble()
+    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0)
+    assert q[0, 0] == pytest.approx(1.0, abs=1e-8)
+    assert q[0, 1] == pytest.approx(math.log(0.5 + 0.5 * math.exp(2.4 * beta)) / beta, abs=1e-8)
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.9])
+@pytest.mark.parametrize("beta", [-0.5, -0.1, 0.1, 0.5])
+def test_linex_q_iteration_converges_to_the_entropic_optimum_of_the_grid(beta, gamma):
+    env = SlipperyGridEnv()
+    probabilities, rewards, terminal = grid_dp.model(env)
+    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, gamma)
+    optimum = np.zeros_like(q)
+    for _ in range(10_000):  # the entropic Bellman optimality operator, iterated to its fixed point
+        optimum, previous = entropic.entropic_q_backup(probabilities, rewards, terminal, optimum, beta, gamma), optimum
+        if np.max(np.abs(optimum - previous)) < 1e-12:
+            break
+    np.testing.assert_allclose(q, optimum, atol=1e-6)
+    # the critic's expected LinEx gradient vanishes at the optimum, and not elsewhere
+    step, _ = entropic.expected_linex_step(probabilities, rewards, terminal, optimum, beta, gamma)
+    assert np.max(np.abs(step)) < 1e-9
+    assert np.max(np.abs(entropic.expected_linex_step(probabilities, rewards, terminal, optimum + 0.1, beta, gamma)[0])) > 0.05
+    if gamma == 1.0:  # V* is what the grid's own DP solves
+        values, _ = grid_dp.solve(env, beta)
+        np.testing.assert_allclose(np.where(terminal, 0.0, q.max(axis=1)), values, atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("beta", "preferred"), [(-1.0, RiskyChoiceEnv.SAFE), (0.5, RiskyChoiceEnv.RISKY)])
+def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(beta, preferred):
+    model = RSDQN(
+        "MlpPolicy", make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0), beta=beta, learning_rate=1e-3, train_freq=1,
+        exploration_fraction=0.5, **{**SMALL, "target_update_interval": 100, "seed": 0},
+    )  # fmt: skip
+    model.learn(3000)
+    with th.no_grad():
+        q = model.q_net(th.ones(1, 1)).numpy()[0]
+    np.testing.assert_allclose(q, RiskyChoiceEnv().certainty_equivalents(beta), atol=0.1)  # CE: 1.0 and 0.61 or 1.54
+    assert np.argmax(q) == preferred and model.predict(np.ones(1), deterministic=True)[0] == preferred
+
+
+def test_the_linex_update_is_logged_and_not_clipped_unless_asked(tmp_path):
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, max_grad_norm=1e-3, **SMALL)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    clipped = []
+    real_clip = th.nn.utils.clip_grad_norm_
+    th.nn.utils.clip_grad_norm_ = lambda *args, **kwargs: clipped.append(1) or real_clip(*args, **kwargs)
+    try:
+        model.learn(400)
+        assert clipped == []  # max_grad_norm is DQN's, at beta = 0; the LinEx gradient is left as it is
+        RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, clip_gradients=True, **SMALL).learn(400)
+        assert len(clipped) == 75  # every gradient step, with clip_gradients=True
+    finally:
+        th.nn.utils.clip_grad_norm_ = real_clip
+    log = (tmp_path / "progress.csv").read_text().splitlines()
+    assert {"train/grad_norm", "train/beta", "train/loss", "rollout/ep_rew_cvar"} <= set(log[0].split(","))
+
+
+def test_double_q_takes_the_online_networks_choice_valued_by_the_target_network():
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, double_q=True, gamma=0.5, **SMALL)
+    with th.no_grad():  # the two networks disagree
+        for parameter in model.q_net_target.parameters():
+            parameter.add_(th.randn(parameter.shape, generator=th.Generator().manual_seed(0)))
+    batch = ReplayBufferSamples(
+        observations=th.as_tensor(np.random.default_rng(0).normal(size=(6, 4)), dtype=th.float32),
+        actions=th.zeros((6, 1), dtype=th.long),
+        next_observations=th.as_tensor(np.random.default_rng(1).normal(size=(6, 4)), dtype=th.float32),
+        dones=th.tensor([[0.0], [0.0], [1.0], [0.0], [0.0], [0.0]]),
+        rewards=th.arange(6, dtype=th.float32).reshape(6, 1),
+    )
+    with th.no_grad():
+        online, target = model.q_net(batch.next_observations), model.q_net_target(batch.next_observations)
+    chosen = th.gather(target, 1, online.argmax(dim=1, keepdim=True))
+    mask = 1 - batch.dones
+    th.testing.assert_close(model.td_targets(batch), batch.rewards + mask * 0.5 * chosen)
+    model.double_q = False
+    th.testing.assert_close(model.td_targets(batch), batch.rewards + mask * 0.5 * target.max(dim=1, keepdim=True)[0])
+    assert not th.equal(chosen, target.max(dim=1, keepdim=True)[0])  # this batch tells the two apart
+
+
+def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
+    model = RSDQN(
+        "MlpPolicy", make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0, env_kwargs={"risky_high": 1e4}), beta=1.0, **SMALL
+    )
+    with pytest.raises(ExponentialWeightError, match=r"beta \* critic error reaches .* smaller \|beta\|"):
+        model.learn(400)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"beta": math.nan}, ValueError, "beta must be a finite real number"),
+        ({"beta": "0.1"}, TypeError, "beta"),
+        ({"double_q": "yes"}, TypeError, "double_q must be True or False"),
+        ({"clip_gradients": 1}, TypeError, "clip_gradients"),
+        ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
+        ({"gamma": 1.5}, ValueError, r"gamma must be in \[0.0, 1.0\]"),
+    ],
+)
+def test_bad_input_raises_at_construction(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        RSDQN("MlpPolicy", "CartPole-v1", **kwargs)
+
+
+def test_save_load_keeps_the_options_and_the_q_network(tmp_path):
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.2, double_q=True, **SMALL).learn(300)
+    model.save(tmp_path / "model")
+    loaded = RSDQN.load(tmp_path / "model", policy_kwargs=SMALL["policy_kwargs"])
+    assert (loaded.beta, loaded.double_q, loaded.clip_gradients) == (-0.2, True, False)
+    observations = np.random.default_rng(0).normal(size=(8, 4)).astype(np.float32)
+    np.testing.assert_array_equal(
+        model.predict(observations, deterministic=True)[0], loaded.predict(observations, deterministic=True)[0]
+    )
+    loaded.set_env(make_vec_env("CartPole-v1", n_envs=1, seed=1))
+    loaded.learn(200, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 500
