@@ -1,9 +1,9 @@
 """
-RSReinforce and RSPPO as RL Zoo (rl_zoo3) algorithms named ``rsreinforce`` and ``rsppo``.
+RSReinforce, RSPPO and RSDQN as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo`` and ``rsdqn``.
 
 rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
 hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
-:func:`register` adds both algorithms to each of those dicts in place, in every loaded rl_zoo3 module that holds
+:func:`register` adds our algorithms to each of those dicts in place, in every loaded rl_zoo3 module that holds
 one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their flags::
 
     rsreinforce-zoo train --algo rsreinforce --env CartPole-v1 -f logs
@@ -14,7 +14,8 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
     python -m sb3_rsreinforce.zoo train ...
 
-Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml`` or ``rsppo.yml`` (package data).
+Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml`` or ``rsdqn.yml``
+(package data).
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
@@ -33,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 from torch import nn
 
 from sb3_rsreinforce.common.extras import MissingExtraError, is_installed, require_extra
+from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
@@ -41,7 +43,7 @@ if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work wi
 
 ALGO = "rsreinforce"
 """The default ``--algo``."""
-CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml"}
+CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml"}
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
 NET_ARCHS = {
@@ -121,6 +123,37 @@ def sample_rsppo_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     return hyperparams
 
 
+def sample_rsdqn_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Optuna sampler for RSDQN: rl_zoo3's DQN sampler, plus beta's sign and its magnitude on a log scale (1e-3 to 1).
+
+    :param trial: the Optuna trial
+    :param n_actions: passed on to rl_zoo3's DQN sampler
+    :param n_envs: passed on to rl_zoo3's DQN sampler
+    :param additional_args: passed on to rl_zoo3's DQN sampler
+    :return: RSDQN keyword arguments
+    """
+    from rl_zoo3.hyperparams_opt import sample_dqn_params
+
+    trial.suggest_categorical("beta_sign", ["negative", "positive"])
+    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
+    hyperparams = {**sample_dqn_params(trial, n_actions, n_envs, additional_args), "beta": sampled_beta(trial.params)}
+    trial.set_user_attr("beta", hyperparams["beta"])
+    return hyperparams
+
+
+def convert_rsdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """
+    Turn a trial's raw parameters into RSDQN keyword arguments (rl_zoo3 uses this for ``--trial-id``).
+
+    :param sampled_params: ``trial.params``
+    """
+    from rl_zoo3.hyperparams_opt import convert_offpolicy_params
+
+    dqn_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
+    return {**convert_offpolicy_params(dqn_params), "beta": sampled_beta(sampled_params)}
+
+
 def convert_rsppo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
     Turn a trial's raw parameters into RSPPO keyword arguments (rl_zoo3 uses this for ``--trial-id``).
@@ -155,15 +188,20 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
 
 def register() -> None:
     """
-    Add ``rsreinforce`` and ``rsppo`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, in place,
-    in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import them by name).
+    Add ``rsreinforce``, ``rsppo`` and ``rsdqn`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
+    ``HYPERPARAMS_CONVERTER``, in place, in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import
+    them by name).
     """
     for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
         importlib.import_module(name)
     entries: dict[str, dict[str, Any]] = {
-        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO},
-        "HYPERPARAMS_SAMPLER": {ALGO: sample_rsreinforce_params, "rsppo": sample_rsppo_params},
-        "HYPERPARAMS_CONVERTER": {ALGO: convert_rsreinforce_params, "rsppo": convert_rsppo_params},
+        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN},
+        "HYPERPARAMS_SAMPLER": {ALGO: sample_rsreinforce_params, "rsppo": sample_rsppo_params, "rsdqn": sample_rsdqn_params},
+        "HYPERPARAMS_CONVERTER": {
+            ALGO: convert_rsreinforce_params,
+            "rsppo": convert_rsppo_params,
+            "rsdqn": convert_rsdqn_params,
+        },
     }
     for module_name, module in list(sys.modules.items()):
         if module_name == "rl_zoo3" or module_name.startswith("rl_zoo3."):

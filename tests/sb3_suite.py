@@ -1,6 +1,6 @@
 """
-SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's (and the
-coming RSDQN and RSSAC in DQN's and SAC's), at two betas each. Opt-in and slow (several minutes), outside the test
+SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's, RSDQN in
+DQN's (and the coming RSSAC in SAC's), at two betas each. Opt-in and slow (several minutes), outside the test
 suite: ``make sb3-tests``.
 
     python tests/sb3_suite.py [--algos rsreinforce rsppo] [--betas -0.01 0] [--files test_sde.py ...] [--json out.json]
@@ -39,6 +39,7 @@ EXPECTED = {
         "test_spaces.py::test_action_spaces",
     },
     "rsppo": set(),
+    "rsdqn": set(),
 }
 """Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
 

@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
-from sb3_rsreinforce import RSPPO, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -187,6 +187,32 @@ def test_every_rsppo_entry_builds_an_rsppo_model_through_the_zoo_from_the_shippe
         entry["n_steps"], entry["gamma"], entry["gae_lambda"], entry["n_epochs"]
     )  # fmt: skip
     assert model._vec_normalize_env is None or not model._vec_normalize_env.norm_reward
+
+
+def test_rsdqn_sampler_and_converter():
+    dqn = {"one_minus_gamma": 0.01, "learning_rate": 1e-3, "batch_size_pow": 6}
+    dqn |= {"exploration_final_eps": 0.05, "exploration_fraction": 0.2, "target_update_interval": 500}
+    dqn |= {"train_freq": 4, "subsample_steps": 2, "net_arch": "small"}
+    trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **dqn})
+    params = zoo.sample_rsdqn_params(trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.99) and params["target_update_interval"] == 500
+    assert zoo.convert_rsdqn_params(trial.params) == params  # what --trial-id trains
+    RSDQN("MlpPolicy", "CartPole-v1", **params)  # valid arguments
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", list(yaml.safe_load((ROOT / "zoo_configs" / "rsdqn.yml").read_text())))
+def test_every_rsdqn_entry_builds_an_rsdqn_model_through_the_zoo_from_the_shipped_config(env_id, tmp_path, monkeypatch):
+    import rl_zoo3.exp_manager
+
+    built = {}
+    monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
+    zoo.main(["train", "--algo", "rsdqn", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rsdqn.yml").read_text())[env_id]
+    assert type(model) is RSDQN and model.beta == entry["beta"] and model.beta < 0
+    assert (model.target_update_interval, model.gamma, model.batch_size) == (
+        entry["target_update_interval"], entry["gamma"], entry["batch_size"]
+    )  # fmt: skip
 
 
 def zoo_entries():

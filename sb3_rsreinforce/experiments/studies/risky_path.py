@@ -16,7 +16,10 @@ Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta *
 (``baseline=beta``: ``beta * expm1(beta * R_t)``) and ``value`` (a learned value baseline); and ``rsppo``
 (:class:`~sb3_rsreinforce.RSPPO` with PPO's defaults and ``gamma = 1``, the DP's criterion), ``rsppo_tilt``
 (the same with ``tilting_weight=True``, the exact gradient's factor) and ``rsppo_minibatch`` (the same with
-``minibatch_rescaling=True``, PPO's per-minibatch rescalings).
+``minibatch_rescaling=True``, PPO's per-minibatch rescalings); ``rsdqn`` (:class:`~sb3_rsreinforce.RSDQN` with ``gamma = 1``,
+DQN's defaults but a learning rate of 1e-3, a target update every 500 steps and exploration over the first 30% of the
+run, for 60k steps where DQN's are for Atari's 1e7; its trained policy is the epsilon-greedy one that ``predict``
+samples, epsilon 0.05).
 """
 
 import argparse
@@ -35,7 +38,7 @@ OUT = "runs/risky_path"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 DEFAULT_ARMS = ("raw", "centred", "value")
-ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch")
+ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch", "rsdqn")
 SAME_AT_BETA_ZERO = ("centred", "rsppo_tilt", "rsppo_minibatch")
 """Arms that are another arm's runs at beta 0 (``raw``'s, or ``rsppo``'s, which runs ``PPO.train`` there)."""
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
@@ -71,6 +74,8 @@ class PathRun:
             "rsppo": {"gamma": 1.0},
             "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
             "rsppo_minibatch": {"gamma": 1.0, "minibatch_rescaling": True},
+            # DQN's defaults are Atari's (1e7 steps): a target update every 1e4 steps is 6 in a run here
+            "rsdqn": {"gamma": 1.0, "learning_rate": 1e-3, "target_update_interval": 500, "exploration_fraction": 0.3},
         }
         return {"beta": self.beta, **arm[self.arm]}
 
@@ -82,12 +87,32 @@ class PathRun:
 
 
 def policy_probabilities(model: Any, n_cells: int) -> np.ndarray:
-    """The trained policy's action probabilities in every cell (one-hot observations), ``(n_cells, 4)``."""
+    """
+    The trained policy's action probabilities in every cell (one-hot observations), ``(n_cells, 4)``: its
+    distribution's, or for a Q-network the epsilon-greedy policy that ``predict(deterministic=False)`` samples.
+    """
     import torch as th
 
     with th.no_grad():
         observations = th.eye(n_cells, device=model.device)
+        if hasattr(model, "q_net"):
+            greedy = model.q_net(observations).argmax(dim=1).cpu().numpy()
+            probabilities = np.full((n_cells, 4), model.exploration_rate / 4)
+            probabilities[np.arange(n_cells), greedy] += 1 - model.exploration_rate
+            return probabilities
         return model.policy.get_distribution(observations).distribution.probs.cpu().numpy().astype(np.float64)
+
+
+def start_q_values(model: Any, grid: Any) -> list[float] | None:
+    """A Q-network's values of the four moves at the start (None for a policy-gradient model)."""
+    import torch as th
+
+    if not hasattr(model, "q_net"):
+        return None
+    with th.no_grad():
+        observation = th.zeros((1, grid.n_cells), device=model.device)
+        observation[0, grid.start] = 1.0
+        return [float(v) for v in model.q_net(observation)[0].cpu()]
 
 
 def train_and_measure(run: PathRun) -> dict[str, Any]:
@@ -101,13 +126,13 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
 
-    from sb3_rsreinforce import RSPPO, RSReinforce
+    from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
     from sb3_rsreinforce.common.risk import cvar
     from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
     th.set_num_threads(1)
     start = time.perf_counter()
-    algorithm = RSPPO if run.arm.startswith("rsppo") else RSReinforce
+    algorithm = RSPPO if run.arm.startswith("rsppo") else RSDQN if run.arm == "rsdqn" else RSReinforce
     model = algorithm("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
     model.learn(run.timesteps)
     grid = SlipperyGridEnv(**ENV_KWARGS)
@@ -138,6 +163,7 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
         "exact_ce": exact,
         "dp_ce": optimum,
         "start_probabilities": probabilities[grid.start].tolist(),
+        **({"start_q_values": q_values} if (q_values := start_q_values(model, grid)) is not None else {}),
         "returns": returns.tolist(),
         "lengths": np.asarray(lengths, dtype=int).tolist(),
         "hazard_rate": float(np.mean(hazards)),
