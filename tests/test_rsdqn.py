@@ -168,3 +168,17 @@ def test_save_load_keeps_the_options_and_the_q_network(tmp_path):
     loaded.set_env(make_vec_env("CartPole-v1", n_envs=1, seed=1))
     loaded.learn(200, reset_num_timesteps=False)
     assert loaded.num_timesteps == 500
+
+
+def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.1, tensorboard_log=str(tmp_path), **SMALL)
+    model.learn(400, log_interval=1)
+    [run] = tmp_path.iterdir()
+    events = EventAccumulator(str(run), size_guidance={"scalars": 0})
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "train/grad_norm", "train/beta"} <= tags
+    assert run.name.startswith("RSDQN_") and model.risk_hparams()["beta"] == -0.1
+    assert model._tensorboard_run == str(run)  # the "Risk" layout and the HParams were written to this run

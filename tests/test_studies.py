@@ -22,6 +22,7 @@ COMMITTED = [
     (paper, "risk/one_episode", ("summary.md", "summary.json")),  # benchmark 2c; the full reproduction kept no records
     (risky_path, "risk/risky_path", ("summary.md", "summary.json")),
     (risky_path, "rsppo/risky_path", ("summary.md", "summary.json")),
+    (risky_path, "rsdqn/risky_path", ("summary.md", "summary.json")),
     (robustness, "risk/robustness", ("summary.md", "summary.json")),
     (robustness, "rsppo/robustness", ("summary.md", "summary.json")),
     (defaults, "defaults", ("summary.md",)),

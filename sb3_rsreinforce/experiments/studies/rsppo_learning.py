@@ -1,15 +1,18 @@
 """
-RSPPO against SB3's PPO, through the RL Zoo, at the same budget: does a small |beta| learn as PPO does?
+Our members against their SB3 parents, through the RL Zoo, at the same budget: does a small |beta| learn as the
+parent does? RSPPO against PPO, RSDQN against DQN.
 
 Each run trains one algorithm on one env with one seed, as a zoo user would: ``rsreinforce-zoo train --algo rsppo``
-with the shipped ``zoo_configs/rsppo.yml`` (rl_zoo3's tuned PPO settings plus beta), or ``--algo ppo`` with
-rl_zoo3's own ``ppo.yml``, at the env's budget. Then it evaluates the final model over ``EVAL_EPISODES`` episodes
-with deterministic actions (VecNormalize statistics included, through risk-eval's loader). Runs go through the
-experiment runner, so a rerun resumes. Writes a Markdown table to ``OUT/summary.md`` (mean, IQM with its 95% bootstrap
-interval, and each seed's mean) and prints it.
+(or ``rsdqn``) with the shipped ``zoo_configs/rsppo.yml`` (``rsdqn.yml``: rl_zoo3's tuned settings plus beta), or
+``--algo ppo`` (``dqn``) with rl_zoo3's own YAML, at the env's budget (the same in both files). Then it evaluates
+the final model over ``EVAL_EPISODES`` episodes with deterministic actions (VecNormalize statistics included,
+through risk-eval's loader). Runs go through the experiment runner, so a rerun resumes. Writes a Markdown table to
+``OUT/summary.md`` (mean, IQM with its 95% bootstrap interval, and each seed's mean) and prints it.
 
     python -m sb3_rsreinforce.experiments rsppo-learning --envs CartPole-v1 Pendulum-v1 --seeds 3 --workers 2 \\
         --out docs/results/rsppo/learning
+    python -m sb3_rsreinforce.experiments rsppo-learning --algos rsdqn dqn --envs CartPole-v1 Acrobot-v1 \\
+        LunarLander-v3 MountainCar-v0 --seeds 3 --workers 2 --out docs/results/rsdqn/learning
 """
 
 import argparse
@@ -25,12 +28,14 @@ from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, w
 from sb3_rsreinforce.experiments.statistics import iqm_with_interval
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
-HELP = "RSPPO against SB3's PPO through the RL Zoo, at the zoo's budgets"
+HELP = "RSPPO against PPO, RSDQN against DQN, through the RL Zoo at the zoo's budgets"
 OUT = "runs/rsppo_learning"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 
-ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1")
-ALGOS = ("rsppo", "ppo")
+ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0")
+ALGOS = ("rsppo", "ppo", "rsdqn", "dqn")
+CONFIGS = {"rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "dqn": "rsdqn.yml"}
+"""Where each algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
 EVAL_EPISODES = 20
 
 
@@ -56,7 +61,7 @@ class LearningRun:
         from sb3_rsreinforce.zoo import config_path
 
         if self.timesteps is None:
-            config = yaml.safe_load(config_path("rsppo.yml").read_text())  # PPO's budgets are rl_zoo3's: the same
+            config = yaml.safe_load(config_path(CONFIGS[self.algo]).read_text())  # the parent's budgets are rl_zoo3's
             steps = int(float(config[self.env]["n_timesteps"]))
         else:
             steps = self.timesteps
@@ -82,8 +87,8 @@ RUN = LearningRun
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Envs, algorithms, seeds and the budget."""
-    parser.add_argument("--envs", nargs="+", choices=ENVS, default=list(ENVS))
-    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    parser.add_argument("--envs", nargs="+", choices=ENVS, default=list(ENVS[:4]))
+    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS[:2]))
     add_seed_arguments(parser, 3)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
 
