@@ -39,7 +39,10 @@ EXPECTED = {
         "test_spaces.py::test_action_spaces",
     },
     "rsppo": set(),
-    "rsdqn": set(),
+    "rsdqn": {
+        # reads the run folder DQN_1; ours is RSDQN_1 (learn's tb_log_name, as RSPPO's is RSPPO_1)
+        "test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep",
+    },
 }
 """Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
 
