@@ -1,6 +1,7 @@
 """
 Throughput: RSReinforce's ``learn`` against SB3's A2C and PPO and against the bare loop it wraps, side by side; and
-RSPPO (beta = -0.01, PPO's defaults) against PPO at equal settings.
+RSPPO (beta = -0.01, PPO's defaults) against PPO, and RSDQN (beta = -0.01, DQN's defaults) against DQN, at equal
+settings.
 
 One process, the same env (CartPole-v1), the same network (one hidden layer of 16 ReLU units), one torch thread,
 the same step budget; repeats alternate the order of the contenders. The bare loop is the practical limit:
@@ -25,13 +26,13 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3 import A2C, PPO
+from stable_baselines3 import A2C, DQN, PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from torch import nn
 
-from sb3_rsreinforce import RSPPO, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 
 POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
 
@@ -46,8 +47,10 @@ def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
     env = make_env(n_envs, vec_env)
     # RSReinforce: 10 episodes per update, rounded up to a multiple of n_envs (so that no env idles)
     extra: dict[str, Any] = {"n_episodes": n_envs * math.ceil(10 / n_envs)} if algo is RSReinforce else {}
-    extra |= {"beta": -0.01} if algo is RSPPO else {}
-    model = algo("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, device="cpu", **extra)
+    extra |= {"beta": -0.01} if algo in (RSPPO, RSDQN) else {}
+    value_based = algo in (DQN, RSDQN)  # a Q-network: one hidden layer of 16 too
+    policy_kwargs = {"net_arch": [16], "activation_fn": nn.ReLU} if value_based else POLICY_KWARGS
+    model = algo("MlpPolicy", env, policy_kwargs=policy_kwargs, seed=0, device="cpu", **extra)
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start
@@ -134,6 +137,8 @@ def main() -> None:
         "a2c": lambda n, v, s: time_algorithm(A2C, n, v, s),
         "ppo": lambda n, v, s: time_algorithm(PPO, n, v, s),
         "rsppo": lambda n, v, s: time_algorithm(RSPPO, n, v, s),
+        "dqn": lambda n, v, s: time_algorithm(DQN, n, v, s),
+        "rsdqn": lambda n, v, s: time_algorithm(RSDQN, n, v, s),
         "bare": time_bare_loop,
     }
     report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
@@ -154,6 +159,7 @@ def main() -> None:
             "rsreinforce/ppo": round(medians["rsreinforce"] / medians["ppo"], 2),
             "rsreinforce/bare": round(medians["rsreinforce"] / medians["bare"], 2),
             "rsppo/ppo": round(medians["rsppo"] / medians["ppo"], 3),
+            "rsdqn/dqn": round(medians["rsdqn"] / medians["dqn"], 3),
         }
     if not args.skip_memory:
         raw = 4 * 4 + 8  # float32[4] observation + int64 action
