@@ -3,6 +3,7 @@ equivalents it learns, SB3's contract and clear errors."""
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -182,3 +183,39 @@ def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     assert {"rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "train/grad_norm", "train/beta"} <= tags
     assert run.name.startswith("RSDQN_") and model.risk_hparams()["beta"] == -0.1
     assert model._tensorboard_run == str(run)  # the "Risk" layout and the HParams were written to this run
+
+
+def test_dict_observations_vecnormalize_and_a_stopping_callback(tmp_path):
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.envs import SimpleMultiObsEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    model = RSDQN("MultiInputPolicy", SimpleMultiObsEnv(random_start=False), beta=-0.1, **SMALL).learn(300)
+    assert model._n_updates == 50 and np.isfinite([p.detach().sum().item() for p in model.policy.parameters()]).all()
+
+    env = VecNormalize(DummyVecEnv([lambda: gym.make("CartPole-v1")]), norm_reward=False)
+    model = RSDQN("MlpPolicy", env, beta=-0.1, **SMALL).learn(300)
+    model.save(tmp_path / "model")
+    env.save(str(tmp_path / "vecnormalize.pkl"))
+    restored = VecNormalize.load(str(tmp_path / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make("CartPole-v1")]))
+    loaded = RSDQN.load(tmp_path / "model", env=restored)
+    assert loaded.get_vec_normalize_env() is restored and restored.obs_rms.count == env.obs_rms.count
+
+    class StopAt(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.num_timesteps < 150
+
+    stopped = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.1, **SMALL).learn(1000, callback=StopAt())
+    assert stopped.num_timesteps == 150 and stopped._n_updates == 12  # steps 100 to 148, every 4th
+
+
+def test_n_step_targets_use_the_buffers_discounts():
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.1, n_steps=3, **SMALL).learn(300)
+    batch = model.replay_buffer.sample(16)
+    assert batch.discounts is not None
+    with th.no_grad():
+        expected = (
+            batch.rewards
+            + (1 - batch.dones) * batch.discounts * model.q_net_target(batch.next_observations).max(1, keepdim=True)[0]
+        )
+    th.testing.assert_close(model.td_targets(batch), expected)
