@@ -366,3 +366,16 @@ def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith("rsreinforce-zoo risk-eval: error: ValueError: CartPoleEnv")
     assert "valid: length, masspole" in result.stderr
+
+
+@pytest.mark.slow
+def test_an_rsdqn_model_trained_through_the_zoo_is_risk_evaluated_at_its_own_beta(tmp_path):
+    trained = run_zoo("train", "--algo", "rsdqn", "--env", "CartPole-v1", "-n", "300", "-f", "logs", "--seed", "0",
+                      "--eval-freq", "-1", cwd=tmp_path)  # fmt: skip
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    result = run_zoo(
+        "risk-eval", "--algo", "rsdqn", "--env", "CartPole-v1", "-f", "logs", "-n", "3", "-o", "out", cwd=tmp_path
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    [row] = json.loads((tmp_path / "out" / "risk_eval.json").read_text())["results"]
+    assert row["model"] == "rsdqn (exp 1)" and set(row["report"]["certainty_equivalent"]) == {"-0.01"}  # rsdqn.yml's
