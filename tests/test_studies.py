@@ -30,6 +30,10 @@ COMMITTED = [
 ]
 
 
+FIGURES = {paper: ("plot_curves",), risky_path: ("plot",), robustness: ("plot_heatmaps",)}
+"""Each study's figure functions, left out of the byte-for-byte test."""
+
+
 def module_path(name: str) -> Path | None:
     """The file of the package's module ``name``, or None when ``name`` is not a module (a class, a function)."""
     parts = name.split(".")[1:]
@@ -111,7 +115,9 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
 
 
 @pytest.mark.parametrize(("study", "folder", "files"), COMMITTED, ids=[folder for _, folder, _ in COMMITTED])
-def test_committed_records_read_back_and_reproduce_the_committed_summaries(study, folder, files, tmp_path, capsys):
+def test_committed_records_read_back_and_reproduce_the_committed_summaries(study, folder, files, tmp_path, monkeypatch):
+    for figure in FIGURES.get(study, ()):  # the summaries are what is compared; drawing is tested with each study
+        monkeypatch.setattr(study, figure, lambda *args, **kwargs: None)
     source = RESULTS / folder
     records = read_records(study.RUN, source)
     assert len(records) == len(list((source / "runs").glob("*/*.json"))) > 0  # every record reads back
