@@ -25,7 +25,7 @@ doc:
 doc-screenshots:
 	python docs/screenshots.py
 
-# opt-in, slow (2 min): SB3's own tests with RSReinforce in A2C's place and RSPPO in PPO's, at beta -0.01 and 0
+# opt-in, slow (3 min): SB3's own tests with RSReinforce, RSPPO and RSDQN in A2C's, PPO's and DQN's places
 sb3-tests:
 	python tests/sb3_suite.py
 
