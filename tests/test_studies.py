@@ -27,6 +27,7 @@ COMMITTED = [
     (robustness, "rsppo/robustness", ("summary.md", "summary.json")),
     (defaults, "defaults", ("summary.md",)),
     (rsppo_learning, "rsppo/learning", ("summary.md",)),
+    (rsppo_learning, "rsdqn/learning", ("summary.md",)),
 ]
 
 
