@@ -25,7 +25,7 @@ import random
 import runpy
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
@@ -104,9 +104,21 @@ def sampled_beta(sampled_params: dict[str, Any]) -> float:
     return (-1.0 if sampled_params["beta_sign"] == "negative" else 1.0) * sampled_params["abs_beta"]
 
 
+def with_beta(trial: "optuna.Trial", sample: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """
+    A parent's sampled hyperparameters plus beta: its sign and its magnitude on a log scale (1e-3 to 1), drawn in the
+    trial before the parent's own (``sample()``), and kept as the trial's ``beta`` attribute.
+    """
+    trial.suggest_categorical("beta_sign", ["negative", "positive"])
+    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
+    hyperparams = {**sample(), "beta": sampled_beta(trial.params)}
+    trial.set_user_attr("beta", hyperparams["beta"])
+    return hyperparams
+
+
 def sample_rsppo_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
-    Optuna sampler for RSPPO: rl_zoo3's PPO sampler, plus beta's sign and its magnitude on a log scale (1e-3 to 1).
+    Optuna sampler for RSPPO: rl_zoo3's PPO sampler, plus beta (:func:`with_beta`).
 
     :param trial: the Optuna trial
     :param n_actions: passed on to rl_zoo3's PPO sampler
@@ -116,16 +128,12 @@ def sample_rsppo_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     """
     from rl_zoo3.hyperparams_opt import sample_ppo_params
 
-    trial.suggest_categorical("beta_sign", ["negative", "positive"])
-    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
-    hyperparams = {**sample_ppo_params(trial, n_actions, n_envs, additional_args), "beta": sampled_beta(trial.params)}
-    trial.set_user_attr("beta", hyperparams["beta"])
-    return hyperparams
+    return with_beta(trial, lambda: sample_ppo_params(trial, n_actions, n_envs, additional_args))
 
 
 def sample_rsdqn_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
-    Optuna sampler for RSDQN: rl_zoo3's DQN sampler, plus beta's sign and its magnitude on a log scale (1e-3 to 1).
+    Optuna sampler for RSDQN: rl_zoo3's DQN sampler, plus beta (:func:`with_beta`).
 
     :param trial: the Optuna trial
     :param n_actions: passed on to rl_zoo3's DQN sampler
@@ -135,11 +143,7 @@ def sample_rsdqn_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     """
     from rl_zoo3.hyperparams_opt import sample_dqn_params
 
-    trial.suggest_categorical("beta_sign", ["negative", "positive"])
-    trial.suggest_float("abs_beta", 1e-3, 1.0, log=True)
-    hyperparams = {**sample_dqn_params(trial, n_actions, n_envs, additional_args), "beta": sampled_beta(trial.params)}
-    trial.set_user_attr("beta", hyperparams["beta"])
-    return hyperparams
+    return with_beta(trial, lambda: sample_dqn_params(trial, n_actions, n_envs, additional_args))
 
 
 def convert_rsdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
