@@ -219,3 +219,12 @@ def test_n_step_targets_use_the_buffers_discounts():
             + (1 - batch.dones) * batch.discounts * model.q_net_target(batch.next_observations).max(1, keepdim=True)[0]
         )
     th.testing.assert_close(model.td_targets(batch), expected)
+
+
+def test_a_gradient_whose_square_overflows_float32_is_a_clear_error_not_a_nan():
+    # beta * u stays near 10 (no overflow of exp), but the LinEx gradient, 2 expm1(beta u) / beta, is near 1e23
+    env = make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0, env_kwargs={"safe_reward": 1e19, "risky_high": 1e19})
+    model = RSDQN("MlpPolicy", env, beta=1e-18, **SMALL)
+    with pytest.raises(ExponentialWeightError, match=r"the LinEx gradient's norm is .*its square overflows float32"):
+        model.learn(400)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())  # no step was taken with it

@@ -13,6 +13,8 @@ from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, Mult
 from sb3_rsreinforce.common.base import CheckedLoad
 from sb3_rsreinforce.common.checks import check_bool, check_real
 from sb3_rsreinforce.common.entropic import critic_loss
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
@@ -194,12 +196,14 @@ class RSDQN(CheckedLoad, RiskLogging, DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            if self.clip_gradients:
-                norms.append(float(th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)))
-            else:
-                norms.append(
-                    float(th.nn.utils.get_total_norm([p.grad for p in self.policy.parameters() if p.grad is not None]))
+            norms.append(gradient_norm(self.policy.parameters()))
+            if not norms[-1] <= LARGEST_GRADIENT_NORM:  # its square would overflow Adam's float32 second moment
+                raise ExponentialWeightError(
+                    f"the LinEx gradient's norm is {norms[-1]:.6g} (beta={self.beta}): its square overflows float32. "
+                    "Use a smaller |beta|, or scale the rewards."
                 )
+            if self.clip_gradients:
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
             self.policy.optimizer.step()
 
         self._n_updates += gradient_steps
