@@ -3,6 +3,7 @@
 import math
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -11,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_rsreinforce import RSPPO, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
+from sb3_rsreinforce import RSDQN, RSPPO, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
 
@@ -255,11 +256,20 @@ def test_gym_id_and_policy_class_are_accepted():
     assert model.learn(50).num_timesteps >= 50
 
 
-@pytest.mark.parametrize("algorithm", [RSReinforce, RSPPO], ids=lambda cls: cls.__name__)
-def test_a_cnn_policy_on_observations_that_are_not_images_is_one_clear_error(algorithm):
+@pytest.mark.parametrize(
+    ("algorithm", "env", "space"),
+    [
+        (RSReinforce, "Pendulum-v1", "Box([-1. -1. -8.]"),
+        (RSPPO, "Pendulum-v1", "Box([-1. -1. -8.]"),
+        (RSDQN, "CartPole-v1", "Box(["),
+    ],
+    ids=["RSReinforce", "RSPPO", "RSDQN"],
+)
+def test_a_cnn_policy_on_observations_that_are_not_images_is_one_clear_error(algorithm, env, space):
     with pytest.raises(ValueError, match=r"policy='CnnPolicy' reads images .* use 'MlpPolicy'") as info:
-        algorithm("CnnPolicy", "Pendulum-v1")
-    assert len(str(info.value).splitlines()) == 1 and "Box([-1. -1. -8.]" in str(info.value)
+        algorithm("CnnPolicy", env)
+    assert len(str(info.value).splitlines()) == 1 and space in str(info.value)
+    assert str(gym.make(env).observation_space) in str(info.value)
 
 
 @pytest.mark.parametrize("algorithm", [RSReinforce, RSPPO], ids=lambda cls: cls.__name__)

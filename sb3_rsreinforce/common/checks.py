@@ -94,20 +94,22 @@ def check_baseline(value: Any) -> str | float | None:
 
 def check_policy_observations(policy_class: type, observation_space: spaces.Space, policy_kwargs: dict[str, Any]) -> None:
     """
-    A CNN policy with SB3's NatureCNN needs image observations: say so at construction, where NatureCNN would fail an
-    assertion deep inside the policy.
+    A policy that reads its observations with SB3's NatureCNN (every SB3 ``CnnPolicy``) needs images: say so at
+    construction, where NatureCNN would fail an assertion deep inside the policy.
 
     :param policy_class: the policy's class (``CnnPolicy`` resolved)
     :param observation_space: the env's observation space
     :param policy_kwargs: the policy's keyword arguments (a ``features_extractor_class`` of the user's own is left alone)
-    :raises ValueError: a CNN policy on observations that are not images
+    :raises ValueError: a NatureCNN policy on observations that are not images
     """
-    from stable_baselines3.common.policies import ActorCriticCnnPolicy
-    from stable_baselines3.common.preprocessing import is_image_space
+    import inspect
 
-    if not (isinstance(policy_class, type) and issubclass(policy_class, ActorCriticCnnPolicy)):
-        return
-    if "features_extractor_class" in policy_kwargs:
+    from stable_baselines3.common.preprocessing import is_image_space
+    from stable_baselines3.common.torch_layers import NatureCNN
+
+    parameter = inspect.signature(policy_class).parameters.get("features_extractor_class")
+    extractor = policy_kwargs.get("features_extractor_class", parameter.default if parameter is not None else None)
+    if extractor is not NatureCNN:
         return
     normalized = not policy_kwargs.get("normalize_images", True)
     if not is_image_space(observation_space, check_channels=False, normalized_image=normalized):

@@ -11,7 +11,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
 
 from sb3_rsreinforce.common.base import CheckedLoad
-from sb3_rsreinforce.common.checks import check_bool, check_real
+from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real
 from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm
@@ -155,6 +155,10 @@ class RSDQN(CheckedLoad, RiskLogging, DQN):
             device=device,
             _init_setup_model=_init_setup_model,
         )
+
+    def _setup_model(self) -> None:
+        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
+        super()._setup_model()
 
     @th.no_grad()
     def td_targets(self, replay_data: ReplayBufferSamples) -> th.Tensor:
