@@ -26,6 +26,14 @@ def check_real(name: str, value: Any, low: float = -math.inf, high: float = math
     return value
 
 
+def check_tail_fraction(name: str, value: Any) -> float:
+    """:return: ``value`` as a float; :raises ValueError: unless it is in (0, 1] (a CVaR's tail fraction)"""
+    fraction = check_real(name, value)
+    if not 0 < fraction <= 1:
+        raise ValueError(f"{name} must be in (0, 1], got {value}")
+    return fraction
+
+
 def check_positive_real(name: str, value: Any) -> float:
     """:return: ``value`` as a float, if it is a finite real number > 0"""
     value = check_real(name, value)

@@ -11,7 +11,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
 
 from sb3_rsreinforce.common.base import CheckedLoad
-from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real
+from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm
@@ -123,9 +123,7 @@ class RSDQN(CheckedLoad, RiskLogging, DQN):
         self.beta = check_real("beta", beta)
         self.double_q = check_bool("double_q", double_q)
         self.clip_gradients = check_bool("clip_gradients", clip_gradients)
-        self.cvar_alpha = check_real("cvar_alpha", cvar_alpha)
-        if not 0 < self.cvar_alpha <= 1:
-            raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
+        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
             policy,

@@ -14,7 +14,7 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.base import CheckedLoad
-from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real
+from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
@@ -150,9 +150,7 @@ class RSPPO(CheckedLoad, RiskLogging, PPO):
         self.tilting_weight = check_bool("tilting_weight", tilting_weight)
         self.minibatch_rescaling = check_bool("minibatch_rescaling", minibatch_rescaling)
         self._td_sums: np.ndarray | None = None  # per env: the sum of TD errors of its running episode so far
-        self.cvar_alpha = check_real("cvar_alpha", cvar_alpha)
-        if not 0 < self.cvar_alpha <= 1:
-            raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
+        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         gae_lambda = check_real("gae_lambda", gae_lambda, 0.0, 1.0)
         super().__init__(

@@ -21,6 +21,7 @@ from sb3_rsreinforce.common.checks import (
     check_positive_int,
     check_positive_real,
     check_real,
+    check_tail_fraction,
 )
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
@@ -173,9 +174,7 @@ class RSReinforce(CheckedLoad, RiskLogging, OnPolicyAlgorithm):
         n_episodes = check_positive_int("n_episodes", n_episodes)
         weight_options = WeightOptions(estimator, baseline, gamma_t_weighting, loss_normalization, rescale_weights)
         episode_step_cap = check_positive_int("episode_step_cap", episode_step_cap)
-        cvar_alpha = check_real("cvar_alpha", cvar_alpha)
-        if not 0 < cvar_alpha <= 1:
-            raise ValueError(f"cvar_alpha must be in (0, 1], got {cvar_alpha}")
+        cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         learning_rate = check_learning_rate(learning_rate)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         ent_coef = check_real("ent_coef", ent_coef)
