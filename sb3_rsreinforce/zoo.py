@@ -146,6 +146,12 @@ def sample_rsdqn_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     return with_beta(trial, lambda: sample_dqn_params(trial, n_actions, n_envs, additional_args))
 
 
+def converted_with_beta(convert: Callable[[dict[str, Any]], dict[str, Any]], sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """The parent's converter (``convert``) on a trial's parameters other than beta's, plus beta (:func:`with_beta`)."""
+    parent_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
+    return {**convert(parent_params), "beta": sampled_beta(sampled_params)}
+
+
 def convert_rsdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
     Turn a trial's raw parameters into RSDQN keyword arguments (rl_zoo3 uses this for ``--trial-id``).
@@ -154,8 +160,7 @@ def convert_rsdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
     from rl_zoo3.hyperparams_opt import convert_offpolicy_params
 
-    dqn_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
-    return {**convert_offpolicy_params(dqn_params), "beta": sampled_beta(sampled_params)}
+    return converted_with_beta(convert_offpolicy_params, sampled_params)
 
 
 def convert_rsppo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
@@ -166,8 +171,7 @@ def convert_rsppo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
     from rl_zoo3.hyperparams_opt import convert_onpolicy_params
 
-    ppo_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
-    return {**convert_onpolicy_params(ppo_params), "beta": sampled_beta(sampled_params)}
+    return converted_with_beta(convert_onpolicy_params, sampled_params)
 
 
 def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) -> dict[str, Any]:
