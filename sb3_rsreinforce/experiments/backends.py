@@ -129,7 +129,13 @@ def ray_outcomes(
             except ray.exceptions.RayError as error:  # the worker died on every try
                 yield spec, Failure(spec.name, f"{describe(error)} (tried {MAX_RETRIES + 1} times)")
     finally:
-        for ref in running:
-            ray.cancel(ref, force=True)
-        if owned:
+        if owned and address is None:
+            # Stopping the instance stops its workers. No ray.cancel here: cancelling a task whose reply is already on
+            # its way (a run that finished as Ctrl-C came) trips a check inside Ray's core worker, which then dies
+            # with exit code 1 and a C++ stack trace instead of the driver's one-line interruption (1 in ~5 CI runs).
             ray.shutdown()
+        else:
+            for ref in running:
+                ray.cancel(ref, force=True)
+            if owned:
+                ray.shutdown()
