@@ -59,22 +59,29 @@ def test_linex_q_iteration_of_a_one_step_gamble_gives_its_certainty_equivalents_
     assert q[0, 1] == pytest.approx(math.log(0.5 + 0.5 * math.exp(2.4 * beta)) / beta, abs=1e-8)
 
 
+def entropic_optimum(model: tuple[np.ndarray, np.ndarray, np.ndarray], beta: float, gamma: float, alpha: float = 0.0):
+    """The (soft, with alpha > 0) entropic Bellman optimality operator, iterated to its fixed point."""
+    optimum = np.zeros(model[0].shape[:2])
+    for _ in range(10_000):
+        optimum, previous = entropic.entropic_q_backup(*model, optimum, beta, gamma, alpha), optimum
+        if np.max(np.abs(optimum - previous)) < 1e-12:
+            return optimum
+    raise AssertionError("the backup did not converge")
+
+
 @pytest.mark.parametrize("gamma", [1.0, 0.9])
 @pytest.mark.parametrize("beta", [-0.5, -0.1, 0.1, 0.5])
 def test_linex_q_iteration_converges_to_the_entropic_optimum_of_the_grid(beta, gamma):
     env = SlipperyGridEnv()
-    probabilities, rewards, terminal = grid_dp.model(env)
+    probabilities, rewards, terminal = model = grid_dp.model(env)
     q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, gamma)
-    optimum = np.zeros_like(q)
-    for _ in range(10_000):  # the entropic Bellman optimality operator, iterated to its fixed point
-        optimum, previous = entropic.entropic_q_backup(probabilities, rewards, terminal, optimum, beta, gamma), optimum
-        if np.max(np.abs(optimum - previous)) < 1e-12:
-            break
+    optimum = entropic_optimum(model, beta, gamma)
     np.testing.assert_allclose(q, optimum, atol=1e-6)
     # the critic's expected LinEx gradient vanishes at the optimum, and not elsewhere
-    step, _ = entropic.expected_linex_step(probabilities, rewards, terminal, optimum, beta, gamma)
-    assert np.max(np.abs(step)) < 1e-9
-    assert np.max(np.abs(entropic.expected_linex_step(probabilities, rewards, terminal, optimum + 0.1, beta, gamma)[0])) > 0.05
+    for shift, largest in ((0.0, 1e-9), (0.1, None)):
+        targets = entropic.q_targets(rewards, terminal, optimum + shift, gamma)
+        step, _ = entropic.expected_linex_step(targets, probabilities, optimum + shift, beta)
+        assert np.max(np.abs(step)) < largest if largest else np.max(np.abs(step)) > 0.05
     if gamma == 1.0:  # V* is what the grid's own DP solves
         values, _ = grid_dp.solve(env, beta)
         np.testing.assert_allclose(np.where(terminal, 0.0, q.max(axis=1)), values, atol=1e-6)
