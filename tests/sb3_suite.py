@@ -1,6 +1,6 @@
 """
 SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's, RSDQN in
-DQN's (and the coming RSSAC in SAC's), at two betas each. Opt-in and slow (several minutes), outside the test
+DQN's, RSSAC in SAC's, at two betas each. Opt-in and slow (several minutes), outside the test
 suite: ``make sb3-tests``.
 
     python tests/sb3_suite.py [--algos rsreinforce rsppo] [--betas -0.01 0] [--files test_sde.py ...] [--json out.json]
@@ -43,6 +43,7 @@ EXPECTED = {
         # reads the run folder DQN_1; ours is RSDQN_1 (learn's tb_log_name, as RSPPO's is RSPPO_1)
         "test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep",
     },
+    "rssac": set(),
 }
 """Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
 

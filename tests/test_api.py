@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_rsreinforce import RSDQN, RSPPO, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
 
@@ -262,8 +262,9 @@ def test_gym_id_and_policy_class_are_accepted():
         (RSReinforce, "Pendulum-v1", "Box([-1. -1. -8.]"),
         (RSPPO, "Pendulum-v1", "Box([-1. -1. -8.]"),
         (RSDQN, "CartPole-v1", "Box(["),
+        (RSSAC, "Pendulum-v1", "Box([-1. -1. -8.]"),
     ],
-    ids=["RSReinforce", "RSPPO", "RSDQN"],
+    ids=["RSReinforce", "RSPPO", "RSDQN", "RSSAC"],
 )
 def test_a_cnn_policy_on_observations_that_are_not_images_is_one_clear_error(algorithm, env, space):
     with pytest.raises(ValueError, match=r"policy='CnnPolicy' reads images .* use 'MlpPolicy'") as info:

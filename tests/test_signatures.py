@@ -3,12 +3,12 @@
 import inspect
 
 import pytest
-from stable_baselines3 import DQN, PPO
+from stable_baselines3 import DQN, PPO, SAC
 
-from sb3_rsreinforce import RSDQN, RSPPO
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC
 
-SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN)]
-"""Every (risk-sensitive member, SB3 parent) pair; RSSAC joins it."""
+SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC)]
+"""Every (risk-sensitive member, SB3 parent) pair."""
 
 
 def positional(cls: type) -> list[inspect.Parameter]:

@@ -1,5 +1,5 @@
 """
-What every algorithm of the package (RSReinforce, RSPPO, RSDQN) adds to SB3's logger: risk statistics of the
+What every algorithm of the package (RSReinforce, RSPPO, RSDQN, RSSAC) adds to SB3's logger: risk statistics of the
 returns, and, once per TensorBoard run, the "Risk" custom-scalars layout and the run's HParams.
 """
 
