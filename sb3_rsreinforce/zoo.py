@@ -1,5 +1,6 @@
 """
-RSReinforce, RSPPO and RSDQN as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo`` and ``rsdqn``.
+RSReinforce, RSPPO, RSDQN and RSSAC as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo``, ``rsdqn`` and
+``rssac``.
 
 rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
 hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
@@ -14,8 +15,8 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
     python -m sb3_rsreinforce.zoo train ...
 
-Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml`` or ``rsdqn.yml``
-(package data).
+Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``
+or ``rssac.yml`` (package data).
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
@@ -37,13 +38,14 @@ from sb3_rsreinforce.common.extras import MissingExtraError, is_installed, requi
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
+from sb3_rsreinforce.rssac import RSSAC
 
 if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
     import optuna
 
 ALGO = "rsreinforce"
 """The default ``--algo``."""
-CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml"}
+CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml"}
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
 NET_ARCHS = {
@@ -146,15 +148,31 @@ def sample_rsdqn_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     return with_beta(trial, lambda: sample_dqn_params(trial, n_actions, n_envs, additional_args))
 
 
+def sample_rssac_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Optuna sampler for RSSAC: rl_zoo3's SAC sampler, plus beta (:func:`with_beta`).
+
+    :param trial: the Optuna trial
+    :param n_actions: passed on to rl_zoo3's SAC sampler
+    :param n_envs: passed on to rl_zoo3's SAC sampler
+    :param additional_args: passed on to rl_zoo3's SAC sampler
+    :return: RSSAC keyword arguments
+    """
+    from rl_zoo3.hyperparams_opt import sample_sac_params
+
+    return with_beta(trial, lambda: sample_sac_params(trial, n_actions, n_envs, additional_args))
+
+
 def converted_with_beta(convert: Callable[[dict[str, Any]], dict[str, Any]], sampled_params: dict[str, Any]) -> dict[str, Any]:
     """The parent's converter (``convert``) on a trial's parameters other than beta's, plus beta (:func:`with_beta`)."""
     parent_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
     return {**convert(parent_params), "beta": sampled_beta(sampled_params)}
 
 
-def convert_rsdqn_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+def convert_off_policy_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
-    Turn a trial's raw parameters into RSDQN keyword arguments (rl_zoo3 uses this for ``--trial-id``).
+    Turn a trial's raw parameters into RSDQN or RSSAC keyword arguments (rl_zoo3 uses this for ``--trial-id``):
+    rl_zoo3's off-policy converter, plus beta.
 
     :param sampled_params: ``trial.params``
     """
@@ -196,19 +214,25 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
 
 def register() -> None:
     """
-    Add ``rsreinforce``, ``rsppo`` and ``rsdqn`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
+    Add ``rsreinforce``, ``rsppo``, ``rsdqn`` and ``rssac`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
     ``HYPERPARAMS_CONVERTER``, in place, in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import
     them by name).
     """
     for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
         importlib.import_module(name)
     entries: dict[str, dict[str, Any]] = {
-        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN},
-        "HYPERPARAMS_SAMPLER": {ALGO: sample_rsreinforce_params, "rsppo": sample_rsppo_params, "rsdqn": sample_rsdqn_params},
+        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC},
+        "HYPERPARAMS_SAMPLER": {
+            ALGO: sample_rsreinforce_params,
+            "rsppo": sample_rsppo_params,
+            "rsdqn": sample_rsdqn_params,
+            "rssac": sample_rssac_params,
+        },
         "HYPERPARAMS_CONVERTER": {
             ALGO: convert_rsreinforce_params,
             "rsppo": convert_rsppo_params,
-            "rsdqn": convert_rsdqn_params,
+            "rsdqn": convert_off_policy_params,
+            "rssac": convert_off_policy_params,
         },
     }
     for module_name, module in list(sys.modules.items()):

@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 # Never imported by `import sb3_rsreinforce`: plotting, statistics, the zoo and the research side.
 HEAVY = ("matplotlib", "scipy", "pandas", "yaml", "optuna", "rl_zoo3", "sb3_rsreinforce.experiments")
 HEAVY += ("sb3_rsreinforce.plot", "sb3_rsreinforce.zoo", "sb3_rsreinforce.risk_eval")
-SHIPPED = {"sb3_rsreinforce/py.typed", "sb3_rsreinforce/zoo_configs/rsreinforce.yml", "sb3_rsreinforce/zoo_configs/rsdqn.yml"}
+SHIPPED = {"sb3_rsreinforce/py.typed", "sb3_rsreinforce/zoo_configs/rsreinforce.yml"}
+SHIPPED |= {f"sb3_rsreinforce/zoo_configs/{algo}.yml" for algo in ("rsppo", "rsdqn", "rssac")}
 ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const")
 SHIPPED |= {f"sb3_rsreinforce/zoo_configs/paper/{arm}.yml" for arm in ARMS}
 IMPORTED_MODULES = "import json, sys, sb3_rsreinforce; print(json.dumps(sorted(sys.modules)))"

@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
-from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -196,8 +196,33 @@ def test_rsdqn_sampler_and_converter():
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **dqn})
     params = zoo.sample_rsdqn_params(trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.99) and params["target_update_interval"] == 500
-    assert zoo.convert_rsdqn_params(trial.params) == params  # what --trial-id trains
+    assert zoo.convert_off_policy_params(trial.params) == params  # what --trial-id trains
     RSDQN("MlpPolicy", "CartPole-v1", **params)  # valid arguments
+
+
+def test_rssac_sampler_and_converter():
+    sac = {"one_minus_gamma": 0.01, "learning_rate": 1e-3, "batch_size_pow": 7, "train_freq": 8, "tau": 0.01}
+    sac |= {"net_arch": "small"}
+    trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.02, **sac})
+    params = zoo.sample_rssac_params(trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    assert params["beta"] == -0.02 and params["gamma"] == pytest.approx(0.99) and params["batch_size"] == 128
+    assert zoo.convert_off_policy_params(trial.params) == params  # what --trial-id trains
+    RSSAC("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", list(yaml.safe_load((ROOT / "zoo_configs" / "rssac.yml").read_text())))
+def test_every_rssac_entry_builds_an_rssac_model_through_the_zoo_from_the_shipped_config(env_id, tmp_path, monkeypatch):
+    import rl_zoo3.exp_manager
+
+    built = {}
+    monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
+    zoo.main(["train", "--algo", "rssac", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rssac.yml").read_text())[env_id]
+    sac_entry = yaml.safe_load((Path(rl_zoo3.exp_manager.__file__).parent / "hyperparams" / "sac.yml").read_text())[env_id]
+    assert type(model) is RSSAC and model.beta == entry["beta"] and model.beta < 0
+    assert {key: value for key, value in entry.items() if key != "beta"} == sac_entry  # rl_zoo3's settings, plus beta
+    assert (model.gamma, model.batch_size) == (entry.get("gamma", 0.99), entry.get("batch_size", 256))
 
 
 @pytest.mark.slow
