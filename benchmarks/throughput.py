@@ -1,7 +1,8 @@
 """
 Throughput: RSReinforce's ``learn`` against SB3's A2C and PPO and against the bare loop it wraps, side by side; and
-RSPPO (beta = -0.01, PPO's defaults) against PPO, and RSDQN (beta = -0.01, DQN's defaults) against DQN, at equal
-settings.
+RSPPO (beta = -0.01, PPO's defaults) against PPO, RSDQN (beta = -0.01, DQN's defaults) against DQN, and RSSAC
+(beta = -0.01, SAC's defaults) against SAC on Pendulum-v1 (a fifth of the steps: a gradient step per env step), at
+equal settings.
 
 One process, the same env (CartPole-v1), the same network (one hidden layer of 16 ReLU units), one torch thread,
 the same step budget; repeats alternate the order of the contenders. The bare loop is the practical limit:
@@ -26,29 +27,33 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3 import A2C, DQN, PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from torch import nn
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
 
 POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
 
 
-def make_env(n_envs: int, vec_env: str):
-    return make_vec_env(
-        "CartPole-v1", n_envs=n_envs, seed=0, vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv
-    )
+CONTINUOUS = (SAC, RSSAC)
+"""Timed on Pendulum-v1, for a fifth of the steps; every other algorithm on CartPole-v1."""
+
+
+def make_env(n_envs: int, vec_env: str, env_id: str = "CartPole-v1"):
+    return make_vec_env(env_id, n_envs=n_envs, seed=0, vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)
 
 
 def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
-    env = make_env(n_envs, vec_env)
+    continuous = algo in CONTINUOUS
+    env = make_env(n_envs, vec_env, "Pendulum-v1" if continuous else "CartPole-v1")
+    steps = steps // 5 if continuous else steps
     # RSReinforce: 10 episodes per update, rounded up to a multiple of n_envs (so that no env idles)
     extra: dict[str, Any] = {"n_episodes": n_envs * math.ceil(10 / n_envs)} if algo is RSReinforce else {}
-    extra |= {"beta": -0.01} if algo in (RSPPO, RSDQN) else {}
-    value_based = algo in (DQN, RSDQN)  # a Q-network: one hidden layer of 16 too
+    extra |= {"beta": -0.01} if algo in (RSPPO, RSDQN, RSSAC) else {}
+    value_based = algo in (DQN, RSDQN, *CONTINUOUS)  # Q-networks (and SAC's actor): one hidden layer of 16 too
     policy_kwargs = {"net_arch": [16], "activation_fn": nn.ReLU} if value_based else POLICY_KWARGS
     model = algo("MlpPolicy", env, policy_kwargs=policy_kwargs, seed=0, device="cpu", **extra)
     start = time.perf_counter()
@@ -139,6 +144,8 @@ def main() -> None:
         "rsppo": lambda n, v, s: time_algorithm(RSPPO, n, v, s),
         "dqn": lambda n, v, s: time_algorithm(DQN, n, v, s),
         "rsdqn": lambda n, v, s: time_algorithm(RSDQN, n, v, s),
+        "sac": lambda n, v, s: time_algorithm(SAC, n, v, s),
+        "rssac": lambda n, v, s: time_algorithm(RSSAC, n, v, s),
         "bare": time_bare_loop,
     }
     report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
@@ -160,6 +167,7 @@ def main() -> None:
             "rsreinforce/bare": round(medians["rsreinforce"] / medians["bare"], 2),
             "rsppo/ppo": round(medians["rsppo"] / medians["ppo"], 3),
             "rsdqn/dqn": round(medians["rsdqn"] / medians["dqn"], 3),
+            "rssac/sac": round(medians["rssac"] / medians["sac"], 3),
         }
     if not args.skip_memory:
         raw = 4 * 4 + 8  # float32[4] observation + int64 action

@@ -13,7 +13,15 @@ import pytest
 import sb3_rsreinforce
 from sb3_rsreinforce.experiments import cli
 from sb3_rsreinforce.experiments.runner import read_records
-from sb3_rsreinforce.experiments.studies import STUDIES, defaults, paper, risky_path, robustness, rsppo_learning
+from sb3_rsreinforce.experiments.studies import (
+    STUDIES,
+    defaults,
+    gaussian_choice,
+    paper,
+    risky_path,
+    robustness,
+    rsppo_learning,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = Path(sb3_rsreinforce.__file__).parent
@@ -31,7 +39,7 @@ COMMITTED = [
 ]
 
 
-FIGURES = {paper: ("plot_curves",), risky_path: ("plot",), robustness: ("plot_heatmaps",)}
+FIGURES = {paper: ("plot_curves",), risky_path: ("plot",), robustness: ("plot_heatmaps",), gaussian_choice: ("plot",)}
 """Each study's figure functions, left out of the byte-for-byte test."""
 
 
@@ -102,7 +110,8 @@ def test_the_runner_and_its_backends_know_no_study():
 def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     parser = cli.build_parser(STUDIES)
     assert set(STUDIES) == {
-        "reproduce", "one-episode", "risky-path", "robustness", "defaults", "rsppo-learning", "zoo-check"
+        "reproduce", "one-episode", "risky-path", "robustness", "defaults", "rsppo-learning", "zoo-check",
+        "gaussian-choice",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
         args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])

@@ -9,7 +9,15 @@ defaults (``one-episode`` is the paper's protocol with Algorithm 1's batch).
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from sb3_rsreinforce.experiments.studies import defaults, paper, risky_path, robustness, rsppo_learning, zoo_check
+from sb3_rsreinforce.experiments.studies import (
+    defaults,
+    gaussian_choice,
+    paper,
+    risky_path,
+    robustness,
+    rsppo_learning,
+    zoo_check,
+)
 from sb3_rsreinforce.experiments.study import Study
 
 
@@ -43,5 +51,6 @@ STUDIES: dict[str, Command] = {
     "defaults": command(defaults),
     "rsppo-learning": command(rsppo_learning),
     "zoo-check": command(zoo_check),
+    "gaussian-choice": command(gaussian_choice),
 }
 """Every study by its command name."""

@@ -1,6 +1,6 @@
 """
 Our members against their SB3 parents, through the RL Zoo, at the same budget: does a small |beta| learn as the
-parent does? RSPPO against PPO, RSDQN against DQN.
+parent does? RSPPO against PPO, RSDQN against DQN, RSSAC against SAC.
 
 Each run trains one algorithm on one env with one seed, as a zoo user would: ``rsreinforce-zoo train --algo rsppo``
 (or ``rsdqn``) with the shipped ``zoo_configs/rsppo.yml`` (``rsdqn.yml``: rl_zoo3's tuned settings plus beta), or
@@ -13,6 +13,8 @@ through risk-eval's loader). Runs go through the experiment runner, so a rerun r
         --out docs/results/rsppo/learning
     python -m sb3_rsreinforce.experiments rsppo-learning --algos rsdqn dqn --envs CartPole-v1 Acrobot-v1 \\
         LunarLander-v3 MountainCar-v0 --seeds 3 --workers 2 --out docs/results/rsdqn/learning
+    python -m sb3_rsreinforce.experiments rsppo-learning --algos rssac sac --envs Pendulum-v1 \\
+        MountainCarContinuous-v0 --seeds 3 --workers 2 --out docs/results/rssac/learning
 """
 
 import argparse
@@ -28,13 +30,16 @@ from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, w
 from sb3_rsreinforce.experiments.statistics import iqm_with_interval
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
-HELP = "RSPPO against PPO, RSDQN against DQN, through the RL Zoo at the zoo's budgets"
+HELP = "RSPPO against PPO, RSDQN against DQN, RSSAC against SAC, through the RL Zoo at the zoo's budgets"
 OUT = "runs/rsppo_learning"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 
-ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0")
-ALGOS = ("rsppo", "ppo", "rsdqn", "dqn")
-CONFIGS = {"rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "dqn": "rsdqn.yml"}
+ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0", "MountainCarContinuous-v0")
+ALGOS = ("rsppo", "ppo", "rsdqn", "dqn", "rssac", "sac")
+CONFIGS = {
+    "rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "dqn": "rsdqn.yml",
+    "rssac": "rssac.yml", "sac": "rssac.yml",
+}  # fmt: skip
 """Where each algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
 EVAL_EPISODES = 20
 
