@@ -8,6 +8,8 @@ import torch as th
 from stable_baselines3.common.distributions import CategoricalDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
+from sb3_rsreinforce.common.maths import ExponentialWeightError
+
 
 def sample_actions(policy: ActorCriticPolicy, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
     """
@@ -46,3 +48,18 @@ def gradient_norm(parameters: Iterable[th.nn.Parameter]) -> float:
     """
     norms = [th.linalg.vector_norm(p.grad.detach().double()) for p in parameters if p.grad is not None]
     return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
+
+
+def checked_critic_gradient_norm(parameters: Iterable[th.nn.Parameter], beta: float) -> float:
+    """
+    :func:`gradient_norm` of a LinEx critic's gradient (RSDQN's, RSSAC's), after ``backward()``.
+
+    :raises ExponentialWeightError: if its square overflows float32 (Adam's second moment), naming the remedy
+    """
+    norm = gradient_norm(parameters)
+    if not norm <= LARGEST_GRADIENT_NORM:
+        raise ExponentialWeightError(
+            f"the LinEx gradient's norm is {norm:.6g} (beta={beta}): its square overflows float32. "
+            "Use a smaller |beta|, or scale the rewards."
+        )
+    return norm

@@ -13,8 +13,7 @@ from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, Mult
 from sb3_rsreinforce.common.base import CheckedLoad
 from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss
-from sb3_rsreinforce.common.maths import ExponentialWeightError
-from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm
+from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
@@ -198,12 +197,7 @@ class RSDQN(CheckedLoad, RiskLogging, DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            norms.append(gradient_norm(self.policy.parameters()))
-            if not norms[-1] <= LARGEST_GRADIENT_NORM:  # its square would overflow Adam's float32 second moment
-                raise ExponentialWeightError(
-                    f"the LinEx gradient's norm is {norms[-1]:.6g} (beta={self.beta}): its square overflows float32. "
-                    "Use a smaller |beta|, or scale the rewards."
-                )
+            norms.append(checked_critic_gradient_norm(self.policy.parameters(), self.beta))
             if self.clip_gradients:
                 th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
             self.policy.optimizer.step()

@@ -15,8 +15,7 @@ from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolic
 from sb3_rsreinforce.common.base import CheckedLoad
 from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss
-from sb3_rsreinforce.common.maths import ExponentialWeightError
-from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm
+from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSSAC = TypeVar("SelfRSSAC", bound="RSSAC")
@@ -217,12 +216,7 @@ class RSSAC(CheckedLoad, RiskLogging, SAC):
             critic_losses.append(loss.item())
             self.critic.optimizer.zero_grad()
             loss.backward()
-            norms.append(gradient_norm(self.critic.parameters()))
-            if not norms[-1] <= LARGEST_GRADIENT_NORM:  # its square would overflow Adam's float32 second moment
-                raise ExponentialWeightError(
-                    f"the LinEx gradient's norm is {norms[-1]:.6g} (beta={self.beta}): its square overflows float32. "
-                    "Use a smaller |beta|, or scale the rewards."
-                )
+            norms.append(checked_critic_gradient_norm(self.critic.parameters(), self.beta))
             self.critic.optimizer.step()
 
             # SAC's actor: toward the Boltzmann policy of the (min of the) certainty-equivalent Q-values.

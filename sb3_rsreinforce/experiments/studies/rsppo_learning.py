@@ -35,12 +35,14 @@ OUT = "runs/rsppo_learning"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 
 ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0", "MountainCarContinuous-v0")
-ALGOS = ("rsppo", "ppo", "rsdqn", "dqn", "rssac", "sac")
+ALGOS = ("rsppo", "ppo", "rsdqn", "rsdqn_clip", "dqn", "rssac", "sac")
 CONFIGS = {
-    "rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "dqn": "rsdqn.yml",
+    "rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rsdqn_clip": "rsdqn.yml", "dqn": "rsdqn.yml",
     "rssac": "rssac.yml", "sac": "rssac.yml",
 }  # fmt: skip
 """Where each algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
+ZOO_ARMS = {"rsdqn_clip": ("rsdqn", ("clip_gradients:True",))}
+"""Arms that are a zoo algorithm with ``-params`` on top of its shipped entry (RSDQN with DQN's gradient clip)."""
 EVAL_EPISODES = 20
 
 
@@ -71,10 +73,11 @@ class LearningRun:
         else:
             steps = self.timesteps
         folder = out / "zoo" / self.env / self.name
+        algo, params = ZOO_ARMS.get(self.algo, (self.algo, ()))
         start = time.perf_counter()
-        zoo_train(self.algo, self.env, self.seed, folder, steps)
+        zoo_train(algo, self.env, self.seed, folder, steps, params)
         trained = time.perf_counter()
-        returns = zoo_evaluate(self.algo, self.env, folder, EVAL_EPISODES, deterministic=True, seed=1000 + self.seed)
+        returns = zoo_evaluate(algo, self.env, folder, EVAL_EPISODES, deterministic=True, seed=1000 + self.seed)
         return {
             "spec": asdict(self),
             "timesteps": steps,
