@@ -36,6 +36,7 @@ COMMITTED = [
     (defaults, "defaults", ("summary.md",)),
     (rsppo_learning, "rsppo/learning", ("summary.md",)),
     (rsppo_learning, "rsdqn/learning", ("summary.md",)),
+    (gaussian_choice, "rssac/gaussian_choice", ("summary.md", "summary.json")),
 ]
 
 

@@ -8,7 +8,8 @@ then measures:
 
 - the learned action: the deterministic action at each step's observation, against the optimum;
 - the exact certainty equivalent of that deterministic policy at the run's beta, and its regret against the optimum's;
-- with sampled actions (the trained policy), ``EVAL_EPISODES`` episodes: the mean return and CVaR_0.1.
+- with sampled actions (the trained policy), ``EVAL_EPISODES`` episodes: the mean return, its standard deviation and
+  CVaR_0.1 (the lower tail: here the mean's route has the better tail too, so CVaR is not what beta buys).
 
     python -m sb3_rsreinforce.experiments gaussian-choice --seeds 5 --workers 2 --out docs/results/rssac/gaussian_choice
 """
@@ -137,6 +138,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "actions": [r["action"] for r in rows],
             "largest_error": max(abs(r["action"] - r["optimal_action"]) for r in rows),
             **{m: iqm_with_interval([r[m] for r in rows]) for m in ("action", "regret", "mean", "cvar")},
+            "std": iqm_with_interval([float(np.std(r["returns"])) for r in rows]),
         }
     return groups
 
@@ -157,20 +159,21 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         f"certainty equivalent minus the learned policy's. Mean and CVaR_{CVAR_ALPHA:g}: {EVAL_EPISODES} episodes,",
         "sampled actions.",
         "",
-        "| beta | steps | seeds | optimal action | learned action | largest error | CE regret | mean return | CVaR |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| beta | steps | seeds | optimal action | learned action | largest error | CE regret | mean return | std | CVaR |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in summary.values():
         lines.append(
             f"| {row['beta']:+g} | {row['timesteps']} | {row['seeds']} | {row['optimal_action']:+.3f} | {cell(row['action'])} "
-            f"| {row['largest_error']:.3f} | {cell(row['regret'], 3)} | {cell(row['mean'])} | {cell(row['cvar'])} |"
+            f"| {row['largest_error']:.3f} | {cell(row['regret'], 3)} | {cell(row['mean'])} | {cell(row['std'])} "
+            f"| {cell(row['cvar'])} |"
         )
     return "\n".join(lines) + "\n"
 
 
 def plot(summary: dict[str, Any], path: Path) -> None:
     """Two panels over beta (the largest budget's runs): the learned actions (each seed) against the optimum, and the
-    sampled returns."""
+    sampled returns' mean and standard deviation."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,12 +193,12 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     axes[0].set(title="learned action against the optimum", xlabel="beta", ylabel="deterministic action (mean over steps)")
     axes[0].legend(loc="lower right")
     betas = [row["beta"] for row in rows]
-    for metric, label in (("mean", "mean return"), ("cvar", f"CVaR_{CVAR_ALPHA:g} of the return")):
+    for metric, label in (("mean", "mean of the return"), ("std", "standard deviation of the return")):
         values = np.array([[row[metric]["iqm"], row[metric]["ci_low"], row[metric]["ci_high"]] for row in rows])
         error = [values[:, 0] - values[:, 1], values[:, 2] - values[:, 0]]
         axes[1].errorbar(betas, values[:, 0], yerr=error, marker="o", capsize=3, label=label)
-    axes[1].set(title="what it buys: sampled-action returns", xlabel="beta", ylabel="return (5 steps)")
-    axes[1].legend(loc="lower right")
+    axes[1].set(title="the price and what it buys (sampled actions)", xlabel="beta", ylabel="return (sum of 5 rewards)")
+    axes[1].legend(loc="upper left")
     for axis in axes:
         axis.grid(alpha=0.3)
     figure.suptitle(
