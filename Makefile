@@ -25,7 +25,7 @@ doc:
 doc-screenshots:
 	python docs/screenshots.py
 
-# opt-in, slow (3 min): SB3's own tests with RSReinforce, RSPPO and RSDQN in A2C's, PPO's and DQN's places
+# opt-in, slow (12 min): SB3's own tests with RSReinforce, RSPPO, RSDQN and RSSAC in A2C's, PPO's, DQN's and SAC's places
 sb3-tests:
 	python tests/sb3_suite.py
 

@@ -23,3 +23,7 @@ run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 
     --arms rs reinforce --out "$out/one_episode"
 run reproduce --env Acrobot --seeds 10 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-8 \
     --arms rs reinforce reinforce_const reinforce_value --out "$out/one_episode"
+
+# 2d. RSSAC on a continuous choice whose certainty-equivalent optimum is closed form: 6 betas x 5 seeds, 4000 steps
+# each (21 minutes on 1 core beside other jobs).
+run gaussian-choice --seeds 5 --out docs/results/rssac/gaussian_choice
