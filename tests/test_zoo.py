@@ -394,11 +394,11 @@ def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path
 
 
 @pytest.mark.slow
-def test_an_rsdqn_model_trained_through_the_zoo_is_risk_evaluated_at_its_own_beta(tmp_path, monkeypatch):
+@pytest.mark.parametrize(("algo", "env_id"), [("rsdqn", "CartPole-v1"), ("rssac", "Pendulum-v1")])
+def test_an_off_policy_model_trained_through_the_zoo_is_risk_evaluated_at_its_own_beta(algo, env_id, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # in this process: the console script is tested with rsreinforce's models
-    zoo.main(
-        ["train", "--algo", "rsdqn", "--env", "CartPole-v1", "-n", "300", "-f", "logs", "--seed", "0", "--eval-freq", "-1"]
-    )
-    zoo.main(["risk-eval", "--algo", "rsdqn", "--env", "CartPole-v1", "-f", "logs", "-n", "3", "-o", "out"])
+    train = ["train", "--algo", algo, "--env", env_id, "-n", "300", "-f", "logs", "--seed", "0", "--eval-freq", "-1"]
+    zoo.main([*train, "-params", "learning_starts:200"])
+    zoo.main(["risk-eval", "--algo", algo, "--env", env_id, "-f", "logs", "-n", "3", "-o", "out"])
     [row] = json.loads((tmp_path / "out" / "risk_eval.json").read_text())["results"]
-    assert row["model"] == "rsdqn (exp 1)" and set(row["report"]["certainty_equivalent"]) == {"-0.01"}  # rsdqn.yml's
+    assert row["model"] == f"{algo} (exp 1)" and set(row["report"]["certainty_equivalent"]) == {"-0.01"}  # the YAML's
