@@ -20,7 +20,7 @@ from sb3_rsreinforce.experiments.studies import (
     paper,
     risky_path,
     robustness,
-    rsppo_learning,
+    learning,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,8 +34,8 @@ COMMITTED = [
     (robustness, "risk/robustness", ("summary.md", "summary.json")),
     (robustness, "rsppo/robustness", ("summary.md", "summary.json")),
     (defaults, "defaults", ("summary.md",)),
-    (rsppo_learning, "rsppo/learning", ("summary.md",)),
-    (rsppo_learning, "rsdqn/learning", ("summary.md",)),
+    (learning, "rsppo/learning", ("summary.md",)),
+    (learning, "rsdqn/learning", ("summary.md",)),
     (gaussian_choice, "rssac/gaussian_choice", ("summary.md", "summary.json")),
 ]
 
@@ -111,7 +111,7 @@ def test_the_runner_and_its_backends_know_no_study():
 def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     parser = cli.build_parser(STUDIES)
     assert set(STUDIES) == {
-        "reproduce", "one-episode", "risky-path", "robustness", "defaults", "rsppo-learning", "zoo-check",
+        "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
         "gaussian-choice",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
@@ -142,7 +142,7 @@ def test_report_only_trains_nothing_and_rewrites_the_summary(tmp_path, capsys):
     for path in (source / "runs").glob("*/*.json"):
         (tmp_path / "runs" / path.parent.name).mkdir(parents=True, exist_ok=True)
         (tmp_path / "runs" / path.parent.name / path.name).write_bytes(path.read_bytes())
-    cli.main(["rsppo-learning", "--report-only", "--out", str(tmp_path)])
+    cli.main(["learning", "--report-only", "--out", str(tmp_path)])
     assert (tmp_path / "summary.md").read_bytes() == (source / "summary.md").read_bytes()
     assert not (tmp_path / "zoo").exists()
     assert "24 runs" in capsys.readouterr().out

@@ -5,8 +5,8 @@ The research side of the package: studies (many seeds, summaries, figures) and t
 
 - :mod:`~sb3_rsreinforce.experiments.studies`: every study, one module each with the same surface (its runs, how
   one run trains and measures, how the records become a summary and figures): ``reproduce`` and ``one-episode``
-  (:mod:`~sb3_rsreinforce.experiments.studies.paper`), ``risky-path``, ``robustness``, ``defaults`` and
-  ``rsppo-learning``. A new study is a new module there and a line in ``STUDIES``.
+  (:mod:`~sb3_rsreinforce.experiments.studies.paper`), ``risky-path``, ``robustness``, ``defaults``,
+  ``learning``, ``zoo-check`` and ``gaussian-choice``. A new study is a new module there and a line in ``STUDIES``.
 - :mod:`~sb3_rsreinforce.experiments.study`: the shapes of a run and of a study, all that the runner knows.
 - :mod:`~sb3_rsreinforce.experiments.runner` and :mod:`~sb3_rsreinforce.experiments.backends`: training runs of
   any study in worker processes (``local``) or Ray tasks (``ray``), each written atomically to its own file, resumed

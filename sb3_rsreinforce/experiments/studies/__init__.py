@@ -15,7 +15,7 @@ from sb3_rsreinforce.experiments.studies import (
     paper,
     risky_path,
     robustness,
-    rsppo_learning,
+    learning,
     zoo_check,
 )
 from sb3_rsreinforce.experiments.study import Study
@@ -49,7 +49,7 @@ STUDIES: dict[str, Command] = {
     "risky-path": command(risky_path),
     "robustness": command(robustness),
     "defaults": command(defaults),
-    "rsppo-learning": command(rsppo_learning),
+    "learning": command(learning),
     "zoo-check": command(zoo_check),
     "gaussian-choice": command(gaussian_choice),
 }

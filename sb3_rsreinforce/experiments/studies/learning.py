@@ -9,11 +9,11 @@ the final model over ``EVAL_EPISODES`` episodes with deterministic actions (VecN
 through risk-eval's loader). Runs go through the experiment runner, so a rerun resumes. Writes a Markdown table to
 ``OUT/summary.md`` (mean, IQM with its 95% bootstrap interval, and each seed's mean) and prints it.
 
-    python -m sb3_rsreinforce.experiments rsppo-learning --envs CartPole-v1 Pendulum-v1 --seeds 3 --workers 2 \\
+    python -m sb3_rsreinforce.experiments learning --envs CartPole-v1 Pendulum-v1 --seeds 3 --workers 2 \\
         --out docs/results/rsppo/learning
-    python -m sb3_rsreinforce.experiments rsppo-learning --algos rsdqn dqn --envs CartPole-v1 Acrobot-v1 \\
+    python -m sb3_rsreinforce.experiments learning --algos rsdqn dqn --envs CartPole-v1 Acrobot-v1 \\
         LunarLander-v3 MountainCar-v0 --seeds 3 --workers 2 --out docs/results/rsdqn/learning
-    python -m sb3_rsreinforce.experiments rsppo-learning --algos rssac sac --envs Pendulum-v1 \\
+    python -m sb3_rsreinforce.experiments learning --algos rssac sac --envs Pendulum-v1 \\
         MountainCarContinuous-v0 --seeds 3 --workers 2 --out docs/results/rssac/learning
 """
 
@@ -31,7 +31,7 @@ from sb3_rsreinforce.experiments.statistics import iqm_with_interval
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
 HELP = "RSPPO against PPO, RSDQN against DQN, RSSAC against SAC, through the RL Zoo at the zoo's budgets"
-OUT = "runs/rsppo_learning"
+OUT = "runs/learning"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 
 ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0", "MountainCarContinuous-v0")
