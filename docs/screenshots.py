@@ -20,6 +20,8 @@ PAGES = {
     "index": "index.html",
     "rsreinforce": "modules/rsreinforce.html",
     "rsppo": "modules/rsppo.html",
+    "rsdqn": "modules/rsdqn.html",
+    "rssac": "modules/rssac.html",
     "risk_benchmarks": "guide/risk_benchmarks.html",
 }
 """The pages a new user reads first, by screenshot name."""
