@@ -11,6 +11,11 @@ and reported as a table, ``OUT/risk_eval.json`` and ``OUT/risk_eval.png`` (the e
 every model, one panel per env setting, a row per perturbed parameter). A value equal to the env's own is the nominal
 setting, evaluated once. ``--algo``, ``--exp-id`` and ``-f`` take one value or one per model; ``--exp-id 0`` is the
 latest experiment, and the table, the JSON and the figure name the one it resolved to.
+
+With two or more models it also writes ``OUT/frontier.png`` and the JSON's ``frontier``: on the nominal env, one
+point per algorithm and beta (the models of one algorithm and beta are its seeds: the IQM over them, with a 95%
+bootstrap interval), mean return against CVaR at ``--frontier-alpha``; and, where ``--failure-below R`` (a return
+below R) or ``--failure-info KEY`` (the last step's ``info[KEY]`` set) says what a failure is, the failure rate.
 """
 
 import argparse
@@ -55,6 +60,12 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--deterministic", action="store_true", help="deterministic actions (default: sampled)")
     parser.add_argument("--betas", nargs="*", type=float, default=None, help="certainty-equivalent betas")
     parser.add_argument("--alphas", nargs="+", type=float, default=[0.05, 0.1, 0.25], help="VaR/CVaR tail fractions")
+    parser.add_argument("--frontier-alpha", type=float, default=0.1, help="the CVaR tail fraction of the frontier")
+    failure = parser.add_mutually_exclusive_group()
+    failure.add_argument("--failure-below", type=float, default=None, help="a failure is an episode whose return is below R")
+    failure.add_argument(
+        "--failure-info", default=None, metavar="KEY", help="a failure is an episode ending with info[KEY] set"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("-o", "--output", type=Path, default=Path("risk_eval"), help="folder for the JSON and PNG")
     args = parser.parse_args(argv)
@@ -66,6 +77,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         setattr(args, name, values * n_models if len(values) == 1 else values)
     if args.n_episodes < 1:
         parser.error(f"-n must be >= 1, got {args.n_episodes}")
+    if not 0 < args.frontier_alpha <= 1:
+        parser.error(f"--frontier-alpha must be in (0, 1], got {args.frontier_alpha}")
+    args.alphas = sorted({*args.alphas, args.frontier_alpha})
     return args
 
 
@@ -188,6 +202,84 @@ def plot_ecdfs(
     figure.savefig(output, dpi=110)
 
 
+def failure_label(failure_below: float | None, failure_info: str | None) -> str | None:
+    """What a failure is, in words (None: not defined)."""
+    if failure_below is not None:
+        return f"return < {failure_below:g}"
+    return None if failure_info is None else f"info[{failure_info!r}] set"
+
+
+def failure_rate(report: dict[str, Any], failure_below: float | None, failure_info: str | None) -> float | None:
+    """The fraction of a report's episodes that failed (None where no failure is defined)."""
+    if failure_below is not None:
+        return float(np.mean(np.asarray(report["returns"]) < failure_below))
+    if failure_info is not None:
+        return float(np.mean(report["info_flags"]))
+    return None
+
+
+def frontier_points(
+    results: list[dict[str, Any]], alpha: float, failure_below: float | None = None, failure_info: str | None = None
+) -> list[dict[str, Any]]:
+    """
+    The frontier on the nominal env: per algorithm and beta (its models are its seeds), in the order they came, the
+    IQM over seeds of the mean return, of CVaR_alpha and of the failure rate, each with its 95% bootstrap interval.
+    """
+    from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+
+    groups: dict[tuple[str, float | None], list[dict[str, Any]]] = {}
+    for row in results:
+        if not row["perturbation"]:
+            groups.setdefault((row["algo"], row["beta"]), []).append(row)
+    points = []
+    for (algo, beta), rows in groups.items():
+        rates = [failure_rate(row["report"], failure_below, failure_info) for row in rows]
+        points.append(
+            {
+                "label": algo if beta is None else f"{algo}, beta={beta:g}",
+                "algo": algo,
+                "beta": beta,
+                "seeds": len(rows),
+                "models": [row["model"] for row in rows],
+                "mean": iqm_with_interval([row["report"]["mean"] for row in rows]),
+                "cvar": iqm_with_interval([row["report"]["cvar"][f"{alpha:g}"] for row in rows]),
+                "failure_rate": None if rates[0] is None else iqm_with_interval(rates),
+            }
+        )
+    return points
+
+
+def plot_frontier(points: list[dict[str, Any]], alpha: float, failure: str | None, output: Path) -> None:
+    """Mean return against CVaR_alpha, one marker per point with its seed intervals; beside it the failure rate."""
+    from matplotlib.figure import Figure
+
+    panels = 2 if failure is not None else 1
+    figure = Figure(figsize=(5.0 * panels + 2.6, 4.2), layout="constrained")
+    axes = figure.subplots(1, panels, squeeze=False, sharex=True)[0]
+    markers = "osD^vP*Xh<>"
+    for index, point in enumerate(points):
+        style = {"marker": markers[index % len(markers)], "color": f"C{index % 10}", "capsize": 3, "linestyle": "none"}
+        x = point["mean"]
+        xerr = [[x["iqm"] - x["ci_low"]], [x["ci_high"] - x["iqm"]]]
+        for axis, metric in zip(axes, ("cvar", "failure_rate"), strict=False):
+            y = point[metric]
+            yerr = [[y["iqm"] - y["ci_low"]], [y["ci_high"] - y["iqm"]]]
+            label = f"{point['label']} ({point['seeds']} seed{'s' if point['seeds'] > 1 else ''})"
+            axis.errorbar([x["iqm"]], [y["iqm"]], xerr=xerr, yerr=yerr, label=label, **style)
+    axes[0].set(xlabel="mean return (episode return)", ylabel=f"CVaR_{alpha:g} (mean of the worst {alpha:.0%} of returns)")
+    axes[0].set_title("mean against tail: up and right is better", fontsize=10)
+    if failure is not None:
+        axes[1].set(xlabel="mean return (episode return)", ylabel="failure rate (fraction of episodes)")
+        axes[1].set_title(f"failure: {failure}; down and right is better", fontsize=10)
+        axes[1].tick_params(labelbottom=True)
+    for axis in axes:
+        axis.grid(alpha=0.3)
+        axis.margins(0.15)  # no marker on the frame
+    handles, names = axes[0].get_legend_handles_labels()
+    figure.legend(handles, names, loc="outside right upper", fontsize="small", title="algorithm, beta")
+    figure.savefig(output, dpi=110)
+
+
 def main(argv: Sequence[str]) -> None:
     """Evaluate every model in every setting; print the table, write the JSON and the PNG."""
     args = parse_args(argv)
@@ -205,12 +297,20 @@ def main(argv: Sequence[str]) -> None:
                 env.close()
                 model, env = load(algo, args.env, folder, exp_id, setting, args.seed)
             report: RiskReport = evaluate_risk(
-                model, env, args.n_episodes, args.deterministic, args.betas, args.alphas, seed=args.seed
+                model,
+                env,
+                args.n_episodes,
+                args.deterministic,
+                args.betas,
+                args.alphas,
+                seed=args.seed,
+                info_key=args.failure_info,
             )
             results.append(
                 {
                     "model": name,
                     "algo": algo,
+                    "beta": None if getattr(model, "beta", None) is None else float(model.beta),
                     "exp_id": exp_id,
                     "setting": setting_label(setting),
                     "perturbation": setting,
@@ -228,7 +328,20 @@ def main(argv: Sequence[str]) -> None:
             f"| {r['var'][f'{alpha:g}']:.1f} | {r['cvar'][f'{alpha:g}']:.1f} |"
         )
     args.output.mkdir(parents=True, exist_ok=True)
-    document = {"env": args.env, "nominal": nominal, "results": results}
+    document: dict[str, Any] = {"env": args.env, "nominal": nominal, "results": results}
+    written = [args.output / "risk_eval.json", args.output / "risk_eval.png"]
+    if len({row["model"] for row in results}) >= 2:
+        failure = failure_label(args.failure_below, args.failure_info)
+        points = frontier_points(results, args.frontier_alpha, args.failure_below, args.failure_info)
+        document["frontier"] = {"alpha": args.frontier_alpha, "failure": failure, "points": points}
+        for point in points:
+            rate = "" if point["failure_rate"] is None else f", failure rate {point['failure_rate']['iqm']:.3f}"
+            print(
+                f"frontier: {point['label']}, seeds {point['seeds']}: mean {point['mean']['iqm']:.1f}, "
+                f"CVaR {args.frontier_alpha:g} {point['cvar']['iqm']:.1f}{rate}"
+            )
+        plot_frontier(points, args.frontier_alpha, failure, args.output / "frontier.png")
+        written.append(args.output / "frontier.png")
     (args.output / "risk_eval.json").write_text(json.dumps(document, indent=2))
     plot_ecdfs(results, args.perturb, nominal, args.output / "risk_eval.png")
-    print(f"wrote {args.output / 'risk_eval.json'} and {args.output / 'risk_eval.png'}")
+    print("wrote " + ", ".join(str(path) for path in written))

@@ -74,6 +74,31 @@ def test_sampled_evaluation_of_a_gym_env_and_explicit_betas():
         evaluate_risk(model, RiskyChoiceEnv(), alphas=(0.0,))
 
 
+class FlagAtTheEnd(gym.Wrapper):
+    """RiskyChoiceEnv with ``info["crash"]`` set at the end of every episode that paid 0 (the gamble lost)."""
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return observation, reward, terminated, truncated, {**info, "crash": reward == 0.0}
+
+
+@pytest.mark.parametrize("monitored", [False, True])
+def test_the_info_flags_are_the_episodes_own_in_their_order(monitored):
+    from stable_baselines3.common.monitor import Monitor
+
+    def make():
+        env = FlagAtTheEnd(RiskyChoiceEnv())
+        return Monitor(env) if monitored else env
+
+    model = PPO("MlpPolicy", make_vec_env(make, n_envs=2, seed=0), seed=0)
+    report = evaluate_risk(model, make_vec_env(make, n_envs=2, seed=0), 40, seed=3, info_key="crash")
+    assert report.info_key == "crash" and len(report.info_flags) == 40
+    assert report.info_flags == tuple(r == 0.0 for r in report.returns)  # each flag is its own episode's
+    assert 0 < sum(report.info_flags) < 40  # both kinds (an untrained policy gambles half the time)
+    assert json.loads(json.dumps(report.to_dict()))["info_flags"] == list(report.info_flags)
+    assert evaluate_risk(model, make_vec_env(make, n_envs=1, seed=0), 3).info_flags == ()
+
+
 def test_cartpole_perturbation_reaches_the_env_and_keeps_derived_parameters_consistent():
     env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5, masspole=0.2, force_mag=5.0)
     physics = env.unwrapped

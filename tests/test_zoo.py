@@ -386,6 +386,37 @@ def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_
 
 
 @pytest.mark.slow
+def test_risk_eval_of_several_models_draws_the_frontier_with_seed_intervals_and_failure_rates(
+    trained, rsppo_trained, tmp_path, monkeypatch
+):
+    args = ["--algo", "rsppo", "--env", "CartPole-v1", "-n", "256", "-f", str(rsppo_trained), "--seed", "1"]
+    zoo.main(["train", *args, "--eval-freq", "-1", "-params", "beta:-0.02"])  # a second seed: exp 2
+    monkeypatch.chdir(tmp_path)
+    models = ["--algo", "rsreinforce", "rsppo", "rsppo", "-f", str(trained), str(rsppo_trained), str(rsppo_trained)]
+    models += ["--exp-id", "0", "1", "2", "--env", "CartPole-v1", "-n", "6", "--failure-below", "20", "-o", "out"]
+    zoo.main(["risk-eval", *models])
+    report = json.loads((tmp_path / "out" / "risk_eval.json").read_text())
+    frontier = report["frontier"]
+    assert frontier["alpha"] == 0.1 and frontier["failure"] == "return < 20"
+    one, two = frontier["points"]
+    assert (one["label"], one["seeds"], two["label"], two["seeds"]) == ("rsreinforce, beta=-0.01", 1, "rsppo, beta=-0.02", 2)
+    seeds = [row["report"] for row in report["results"] if row["algo"] == "rsppo"]
+    means = sorted(r["mean"] for r in seeds)
+    assert two["mean"]["iqm"] == pytest.approx(np.mean(means)) and (two["mean"]["ci_low"], two["mean"]["ci_high"]) == (
+        pytest.approx(means[0]),
+        pytest.approx(means[1]),
+    )  # two seeds: the IQM is their mean, and the bootstrap's interval spans them
+    rates = [np.mean(np.array(r["returns"]) < 20) for r in seeds]
+    assert two["failure_rate"]["iqm"] == pytest.approx(np.mean(rates))
+    [rsreinforce] = [row["report"] for row in report["results"] if row["algo"] == "rsreinforce"]
+    assert one["cvar"]["iqm"] == one["cvar"]["ci_low"] == rsreinforce["cvar"]["0.1"]  # one seed: no interval
+    assert (tmp_path / "out" / "frontier.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    zoo.main(["risk-eval", "--algo", "rsreinforce", "-f", str(trained), "--env", "CartPole-v1", "-n", "2", "-o", "one"])
+    assert "frontier" not in json.loads((tmp_path / "one" / "risk_eval.json").read_text())  # one model: no frontier
+    assert not (tmp_path / "one" / "frontier.png").exists()
+
+
+@pytest.mark.slow
 def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path):
     result = run_zoo("risk-eval", "--env", "CartPole-v1", "-f", str(trained), "-n", "2", "--perturb", "pole=2", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr

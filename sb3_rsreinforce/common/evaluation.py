@@ -38,6 +38,9 @@ class RiskReport:
     var: dict[float, float]
     cvar: dict[float, float]
     certainty_equivalent: dict[float, float]
+    info_key: str | None = None
+    info_flags: tuple[bool, ...] = ()
+    """Per episode, whether its last step's ``info[info_key]`` was set (empty without an ``info_key``)."""
 
     @classmethod
     def from_returns(
@@ -47,6 +50,8 @@ class RiskReport:
         betas: Sequence[float] = (),
         alphas: Sequence[float] = (0.05, 0.1, 0.25),
         deterministic: bool = False,
+        info_key: str | None = None,
+        info_flags: Sequence[bool] = (),
     ) -> "RiskReport":
         """
         :param returns: one return per episode, non-empty
@@ -54,10 +59,14 @@ class RiskReport:
         :param betas: risk parameters of the certainty equivalents
         :param alphas: tail fractions of VaR and CVaR, each in (0, 1]
         :param deterministic: whether the actions were deterministic (recorded, not used)
+        :param info_key: the info key that ``info_flags`` read, if any
+        :param info_flags: per episode, whether its last step's ``info[info_key]`` was set (one per return)
         """
         values = np.asarray(returns, dtype=np.float64)
         if values.ndim != 1 or values.size == 0 or len(lengths) != values.size:
             raise ValueError(f"need one length per return and at least one return, got {len(values)} and {len(lengths)}")
+        if info_key is not None and len(info_flags) != values.size:
+            raise ValueError(f"need one info flag per return, got {len(info_flags)} for {values.size} returns")
         return cls(
             returns=tuple(float(r) for r in values),
             lengths=tuple(int(length) for length in lengths),
@@ -70,6 +79,8 @@ class RiskReport:
             var={float(a): value_at_risk(values, a) for a in alphas},
             cvar={float(a): cvar(values, a) for a in alphas},
             certainty_equivalent={float(b): certainty_equivalent(values, b) for b in betas},
+            info_key=info_key,
+            info_flags=tuple(bool(flag) for flag in info_flags),
         )
 
     @property
@@ -92,6 +103,7 @@ def evaluate_risk(
     betas: Sequence[float] | None = None,
     alphas: Sequence[float] = (0.05, 0.1, 0.25),
     seed: int | None = None,
+    info_key: str | None = None,
 ) -> RiskReport:
     """
     Run ``model`` for ``n_eval_episodes`` episodes with SB3's ``evaluate_policy(..., return_episode_rewards=True)``
@@ -106,6 +118,8 @@ def evaluate_risk(
         one (RSReinforce), else none
     :param alphas: tail fractions of VaR and CVaR, each in (0, 1]
     :param seed: seed of the evaluation env (``env.seed(seed)`` before the first reset), for a repeatable evaluation
+    :param info_key: also record, per episode, whether its last step's ``info[info_key]`` was set (a crash flag,
+        say: ``RiskReport.info_flags``)
     :return: the returns, lengths and their risk statistics
     """
     n_eval_episodes = check_positive_int("n_eval_episodes", n_eval_episodes)
@@ -121,7 +135,20 @@ def evaluate_risk(
         env = DummyVecEnv([lambda: single])
     if seed is not None:
         env.seed(seed)
+    flags: list[bool] = []
+
+    def record_flag(local: dict[str, Any], _: dict[str, Any]) -> None:
+        # evaluate_policy counts an episode at its done (at Monitor's "episode" info when the env has a Monitor)
+        if local["done"] and (not local["is_monitor_wrapped"] or "episode" in local["info"]):
+            flags.append(bool(local["info"].get(info_key, False)))
+
     returns, lengths = evaluate_policy(
-        model, env, n_eval_episodes=n_eval_episodes, deterministic=deterministic, return_episode_rewards=True, warn=False
+        model,
+        env,
+        n_eval_episodes=n_eval_episodes,
+        deterministic=deterministic,
+        return_episode_rewards=True,
+        warn=False,
+        callback=record_flag if info_key is not None else None,
     )
-    return RiskReport.from_returns(returns, lengths, betas, alphas, deterministic)  # type: ignore[arg-type]
+    return RiskReport.from_returns(returns, lengths, betas, alphas, deterministic, info_key, flags)  # type: ignore[arg-type]
