@@ -37,6 +37,7 @@ COMMITTED = [
     (learning, "rsppo/learning", ("summary.md",)),
     (learning, "rsdqn/learning", ("summary.md",)),
     (gaussian_choice, "rssac/gaussian_choice", ("summary.md", "summary.json")),
+    (learning, "rssac/learning", ("summary.md",)),
 ]
 
 
