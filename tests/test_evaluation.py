@@ -99,6 +99,29 @@ def test_the_info_flags_are_the_episodes_own_in_their_order(monitored):
     assert evaluate_risk(model, make_vec_env(make, n_envs=1, seed=0), 3).info_flags == ()
 
 
+def test_lunar_lander_outcomes_are_the_envs_own_crash_landing_and_time_limit():
+    from gymnasium.envs.box2d.lunar_lander import heuristic
+
+    from sb3_rsreinforce.envs import LunarLanderOutcome
+
+    def outcome(env, policy, seed):
+        observation, _ = env.reset(seed=seed)
+        while True:
+            observation, reward, terminated, truncated, info = env.step(policy(env, observation))
+            if terminated or truncated:
+                return info, reward
+
+    windy = LunarLanderOutcome(gym.make("LunarLander-v3", enable_wind=True))
+    always_left = outcome(windy, lambda env, _: 1, seed=0)  # the left engine alone: it tumbles into the ground
+    assert always_left[0]["outcome"] == "crashed" and always_left[0]["crashed"] and always_left[1] == -100
+    landed = outcome(LunarLanderOutcome(gym.make("LunarLander-v3")), lambda env, obs: heuristic(env.unwrapped, obs), 1)
+    assert landed[0]["outcome"] == "landed" and landed[0]["landed"] and not landed[0]["crashed"] and landed[1] == 100
+    short = LunarLanderOutcome(gym.make("LunarLander-v3", max_episode_steps=5))
+    assert outcome(short, lambda env, _: 0, seed=0)[0]["outcome"] == "truncated"
+    with pytest.raises(TypeError, match="LunarLanderOutcome wraps gymnasium's LunarLander, got CartPoleEnv"):
+        LunarLanderOutcome(gym.make("CartPole-v1"))
+
+
 def test_cartpole_perturbation_reaches_the_env_and_keeps_derived_parameters_consistent():
     env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5, masspole=0.2, force_mag=5.0)
     physics = env.unwrapped
