@@ -235,3 +235,17 @@ def test_a_gradient_whose_square_overflows_float32_is_a_clear_error_not_a_nan():
     with pytest.raises(ExponentialWeightError, match=r"the LinEx gradient's norm is .*its square overflows float32"):
         model.learn(400)
     assert all(th.isfinite(p).all() for p in model.policy.parameters())  # no step was taken with it
+
+
+def test_the_gradient_norm_is_float32s_below_its_overflow_and_float64s_past_it():
+    from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, checked_critic_gradient_norm, gradient_norm
+
+    small, large = th.nn.Parameter(th.zeros(3)), th.nn.Parameter(th.zeros(4))
+    small.grad, large.grad = th.tensor([3.0, 4.0, 0.0]), th.full((4,), 1e30)
+    assert gradient_norm([small]) == 5.0 and gradient_norm([]) == 0.0
+    assert gradient_norm([small, large]) == pytest.approx(2e30, rel=1e-6)  # float32 squares overflow: float64 then
+    optimizer = th.optim.Adam([small, large])
+    with pytest.raises(ExponentialWeightError, match=r"the LinEx gradient's norm is 2e\+30 \(beta=-0.5\)"):
+        checked_critic_gradient_norm(optimizer, -0.5)
+    large.grad = th.full((4,), LARGEST_GRADIENT_NORM / 4)
+    assert checked_critic_gradient_norm(optimizer, -0.5) == pytest.approx(LARGEST_GRADIENT_NORM / 2, rel=1e-6)

@@ -121,7 +121,9 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    check_exponent(u.detach().max().cpu().numpy(), beta, "critic error")  # one number leaves the device, not the batch
+    largest = float(u.detach().max())  # one number leaves the device, not the batch
+    if largest > LOG_FLOAT32_MAX:
+        check_exponent(np.array([largest]), beta, "critic error")
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 

@@ -1,6 +1,7 @@
 """Torch helpers of the algorithms: action sampling for the collector (with a fast path for SB3's categorical
 ``ActorCriticPolicy``), and the gradient's norm in float64."""
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -41,22 +42,29 @@ LARGEST_GRADIENT_NORM = float(np.sqrt(np.finfo(np.float32).max))
 
 def gradient_norm(parameters: Iterable[th.nn.Parameter]) -> float:
     """
-    The gradients' total 2-norm, computed in float64: ``clip_grad_norm_``'s float32 norm overflows to inf for large
-    weights, and its clip coefficient ``inf / inf`` then turns every gradient into NaN.
+    The gradients' total 2-norm, in float64 where float32 would overflow: ``clip_grad_norm_``'s float32 norm is inf
+    for a norm past ``LARGEST_GRADIENT_NORM``, and its clip coefficient ``inf / inf`` then turns every gradient into
+    NaN. Below that the float32 norm (one fused pass) is the norm, to float32's precision.
 
     :param parameters: the policy's parameters, after ``backward()``
     """
-    norms = [th.linalg.vector_norm(p.grad.detach().double()) for p in parameters if p.grad is not None]
-    return float(th.linalg.vector_norm(th.stack(norms))) if norms else 0.0
+    gradients = [p.grad.detach() for p in parameters if p.grad is not None]
+    if not gradients:
+        return 0.0
+    norm = float(th.nn.utils.get_total_norm(gradients, foreach=True))
+    if math.isfinite(norm):
+        return norm
+    return float(th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g.double()) for g in gradients])))
 
 
-def checked_critic_gradient_norm(parameters: Iterable[th.nn.Parameter], beta: float) -> float:
+def checked_critic_gradient_norm(optimizer: th.optim.Optimizer, beta: float) -> float:
     """
-    :func:`gradient_norm` of a LinEx critic's gradient (RSDQN's, RSSAC's), after ``backward()``.
+    :func:`gradient_norm` of a LinEx critic's gradient (RSDQN's, RSSAC's), after ``backward()``: of the parameters
+    that ``optimizer`` steps (its list, where walking the modules would cost more than the norm on small networks).
 
     :raises ExponentialWeightError: if its square overflows float32 (Adam's second moment), naming the remedy
     """
-    norm = gradient_norm(parameters)
+    norm = gradient_norm(p for group in optimizer.param_groups for p in group["params"])
     if not norm <= LARGEST_GRADIENT_NORM:
         raise ExponentialWeightError(
             f"the LinEx gradient's norm is {norm:.6g} (beta={beta}): its square overflows float32. "

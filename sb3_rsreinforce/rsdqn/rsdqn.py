@@ -197,7 +197,7 @@ class RSDQN(CheckedLoad, RiskLogging, DQN):
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
-            norms.append(checked_critic_gradient_norm(self.policy.parameters(), self.beta))
+            norms.append(checked_critic_gradient_norm(self.policy.optimizer, self.beta))
             if self.clip_gradients:
                 th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
             self.policy.optimizer.step()

@@ -208,15 +208,14 @@ class RSSAC(CheckedLoad, RiskLogging, SAC):
                 next_q_values = th.min(next_q_values, dim=1, keepdim=True)[0] - ent_coef * next_log_prob.reshape(-1, 1)
                 target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
 
-            # The LinEx loss of each critic, whose minimiser is the certainty equivalent of the target (SAC's
-            # 0.5 * sum of MSEs at beta = 0).
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
-            loss = 0.5 * sum(critic_loss(target_q_values - current_q, self.beta) for current_q in current_q_values)
-            assert isinstance(loss, th.Tensor)
+            # The LinEx loss of each critic, whose minimiser is the certainty equivalent of the target, summed and halved
+            # as SAC sums and halves its MSEs: the mean over the critics' columns, in one pass.
+            current_q_values = th.cat(self.critic(replay_data.observations, replay_data.actions), dim=1)
+            loss = 0.5 * len(self.critic.q_networks) * critic_loss(target_q_values - current_q_values, self.beta)
             critic_losses.append(loss.item())
             self.critic.optimizer.zero_grad()
             loss.backward()
-            norms.append(checked_critic_gradient_norm(self.critic.parameters(), self.beta))
+            norms.append(checked_critic_gradient_norm(self.critic.optimizer, self.beta))
             self.critic.optimizer.step()
 
             # SAC's actor: toward the Boltzmann policy of the (min of the) certainty-equivalent Q-values.
