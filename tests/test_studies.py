@@ -41,7 +41,13 @@ COMMITTED = [
 ]
 
 
-FIGURES = {paper: ("plot_curves",), risky_path: ("plot",), robustness: ("plot_heatmaps",), gaussian_choice: ("plot",)}
+FIGURES = {
+    paper: ("plot_curves",),
+    risky_path: ("plot",),
+    robustness: ("plot_heatmaps",),
+    gaussian_choice: ("plot",),
+    learning: ("plot",),
+}
 """Each study's figure functions, left out of the byte-for-byte test."""
 
 

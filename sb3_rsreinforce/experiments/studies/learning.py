@@ -140,12 +140,43 @@ def seed_of(record: dict[str, Any]) -> int:
     return int(record["spec"]["seed"])
 
 
+def plot(summary: dict[str, Any], path: Path) -> None:
+    """One panel per env: each algorithm's seeds (dots) and their IQM with its interval (a bar), on the env's scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = [env for env in ENVS if env in summary]
+    figure, axes = plt.subplots(1, len(envs), figsize=(3.4 * len(envs) + 0.6, 3.8), layout="constrained", squeeze=False)
+    for axis, env in zip(axes[0], envs, strict=True):
+        algos = list(summary[env])
+        for x, algo in enumerate(algos):
+            means = list(summary[env][algo].values())
+            interval = iqm_with_interval(means)
+            color = "tab:gray" if algo.split(" ")[0] in ("ppo", "dqn", "sac") else "tab:blue"  # SB3's parents in gray
+            error = [[interval["iqm"] - interval["ci_low"]], [interval["ci_high"] - interval["iqm"]]]
+            axis.errorbar([x], [interval["iqm"]], yerr=error, marker="_", markersize=22, capsize=4, color=color)
+            axis.scatter([x + 0.12] * len(means), means, s=16, color=color, alpha=0.6, zorder=3)
+        axis.set_xticks(range(len(algos)), algos, rotation=30, ha="right")
+        axis.set_xlim(-0.6, len(algos) - 0.4)
+        axis.set(title=env, ylabel="mean return over 20 episodes (deterministic)")
+        axis.grid(alpha=0.3, axis="y")
+    figure.suptitle("Each member against its SB3 parent (gray) at the zoo's budget: seeds (dots), IQM [95% bootstrap]")
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+
+
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
-    """``summary.md``, the table (also printed); :return: the per-run means by env, algorithm and seed"""
+    """
+    ``summary.md``, the table (also printed), and ``learning.png``; :return: the per-run means by env, algorithm
+    and seed
+    """
     write_summary(out, table(records) + "\n", echo=True)
     summary: dict[str, Any] = {}
-    for record in records:
+    for record in sorted(records, key=lambda r: (ALGOS.index(r["spec"]["algo"]), seed_of(r))):
         spec = record["spec"]
         algo = f"{spec['algo']} ({spec['timesteps']} steps)" if spec["timesteps"] else spec["algo"]
         summary.setdefault(spec["env"], {}).setdefault(algo, {})[str(spec["seed"])] = record["mean"]
+    plot(summary, out / "learning.png")
     return summary
