@@ -12,7 +12,7 @@ inter-process round trip). Then memory: peak resident memory of one rollout and 
 of N steps, for several N, as bytes per stored step against the raw size of an observation plus an action.
 Prints one JSON object.
 
-    python benchmarks/throughput.py [--repeats 3] [--steps 10000] [--subproc] [--skip-memory]
+    python benchmarks/throughput.py [--repeats 3] [--steps 10000] [--subproc] [--skip-memory] [--only sac rssac]
 """
 
 import argparse
@@ -40,6 +40,13 @@ POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
 
 CONTINUOUS = (SAC, RSSAC)
 """Timed on Pendulum-v1, for a fifth of the steps; every other algorithm on CartPole-v1."""
+
+
+RATIOS = (
+    ("rsreinforce", "a2c", 2), ("rsreinforce", "ppo", 2), ("rsreinforce", "bare", 2), ("rsppo", "ppo", 3),
+    ("rsdqn", "dqn", 3), ("rssac", "sac", 3),
+)  # fmt: skip
+"""The ratios printed: (numerator, denominator, digits), where both were timed."""
 
 
 def make_env(n_envs: int, vec_env: str, env_id: str = "CartPole-v1"):
@@ -135,6 +142,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=10_000, help="steps per timing with one env (x4 with 8 envs)")
     parser.add_argument("--subproc", action="store_true", help="also time SubprocVecEnv with 8 envs")
     parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--only", nargs="+", default=None, help="time these contenders alone (a pair, say)")
     args = parser.parse_args()
     th.set_num_threads(1)
     contenders = {
@@ -148,6 +156,11 @@ def main() -> None:
         "rssac": lambda n, v, s: time_algorithm(RSSAC, n, v, s),
         "bare": time_bare_loop,
     }
+    if args.only:
+        unknown = sorted(set(args.only) - set(contenders))
+        if unknown:
+            parser.error(f"--only: unknown contenders {unknown}; choose from {sorted(contenders)}")
+        contenders = {name: contenders[name] for name in args.only}
     report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
     settings = [(1, "dummy"), (8, "dummy"), *([(8, "subproc")] if args.subproc else [])]
     for n_envs, vec_env in settings:
@@ -162,12 +175,11 @@ def main() -> None:
             "steps_per_timing": steps,
             "steps_per_second_median": {name: round(value) for name, value in medians.items()},
             "steps_per_second_spread": {name: [round(min(v)), round(max(v))] for name, v in samples.items()},
-            "rsreinforce/a2c": round(medians["rsreinforce"] / medians["a2c"], 2),
-            "rsreinforce/ppo": round(medians["rsreinforce"] / medians["ppo"], 2),
-            "rsreinforce/bare": round(medians["rsreinforce"] / medians["bare"], 2),
-            "rsppo/ppo": round(medians["rsppo"] / medians["ppo"], 3),
-            "rsdqn/dqn": round(medians["rsdqn"] / medians["dqn"], 3),
-            "rssac/sac": round(medians["rssac"] / medians["sac"], 3),
+            **{
+                f"{ours}/{theirs}": round(medians[ours] / medians[theirs], digits)
+                for ours, theirs, digits in RATIOS
+                if ours in medians and theirs in medians
+            },
         }
     if not args.skip_memory:
         raw = 4 * 4 + 8  # float32[4] observation + int64 action
