@@ -1,5 +1,5 @@
 """Torch helpers of the algorithms: action sampling for the collector (with a fast path for SB3's categorical
-``ActorCriticPolicy``), and the gradient's norm in float64."""
+``ActorCriticPolicy``), and the gradient's norm (in float64 where float32 overflows)."""
 
 import math
 from collections.abc import Iterable
