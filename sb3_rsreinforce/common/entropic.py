@@ -121,9 +121,7 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    largest = float(u.detach().max())  # one number leaves the device, not the batch
-    if largest > LOG_FLOAT32_MAX:
-        check_exponent(np.array([largest]), beta, "critic error")
+    check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
     return (2 * (th.expm1(u) - u).mean() / beta**2).float()
 
 

@@ -29,8 +29,7 @@ class LunarLanderOutcome(gym.Wrapper):
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
         if terminated or truncated:
-            lander = self.env.unwrapped
-            if terminated and not lander.lander.awake:  # type: ignore[attr-defined]
+            if terminated and not self.env.unwrapped.lander.awake:  # type: ignore[attr-defined]
                 outcome = "landed"  # gymnasium checks this last: it wins over a crash in the same step
             elif terminated:
                 outcome = "crashed"

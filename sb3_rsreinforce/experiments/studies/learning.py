@@ -37,10 +37,12 @@ EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
 ENVS = ("CartPole-v1", "Acrobot-v1", "LunarLander-v3", "Pendulum-v1", "MountainCar-v0", "MountainCarContinuous-v0")
 ALGOS = ("rsppo", "ppo", "rsdqn", "rsdqn_clip", "dqn", "rssac", "sac")
 CONFIGS = {
-    "rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rsdqn_clip": "rsdqn.yml", "dqn": "rsdqn.yml",
-    "rssac": "rssac.yml", "sac": "rssac.yml",
+    "rsppo": "rsppo.yml", "ppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "dqn": "rsdqn.yml", "rssac": "rssac.yml",
+    "sac": "rssac.yml",
 }  # fmt: skip
-"""Where each algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
+"""Where each zoo algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
+PARENTS = ("ppo", "dqn", "sac")
+"""SB3's own algorithms among ``ALGOS``: the parents the members are measured against."""
 ZOO_ARMS = {"rsdqn_clip": ("rsdqn", ("clip_gradients:True",))}
 """Arms that are a zoo algorithm with ``-params`` on top of its shipped entry (RSDQN with DQN's gradient clip)."""
 EVAL_EPISODES = 20
@@ -67,13 +69,13 @@ class LearningRun:
 
         from sb3_rsreinforce.zoo import config_path
 
+        algo, params = ZOO_ARMS.get(self.algo, (self.algo, ()))
         if self.timesteps is None:
-            config = yaml.safe_load(config_path(CONFIGS[self.algo]).read_text())  # the parent's budgets are rl_zoo3's
+            config = yaml.safe_load(config_path(CONFIGS[algo]).read_text())  # the parent's budgets are rl_zoo3's
             steps = int(float(config[self.env]["n_timesteps"]))
         else:
             steps = self.timesteps
         folder = out / "zoo" / self.env / self.name
-        algo, params = ZOO_ARMS.get(self.algo, (self.algo, ()))
         start = time.perf_counter()
         zoo_train(algo, self.env, self.seed, folder, steps, params)
         trained = time.perf_counter()
@@ -154,7 +156,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
         for x, algo in enumerate(algos):
             means = list(summary[env][algo].values())
             interval = iqm_with_interval(means)
-            color = "tab:gray" if algo.split(" ")[0] in ("ppo", "dqn", "sac") else "tab:blue"  # SB3's parents in gray
+            color = "tab:gray" if algo.split(" ")[0] in PARENTS else "tab:blue"
             error = [[interval["iqm"] - interval["ci_low"]], [interval["ci_high"] - interval["iqm"]]]
             axis.errorbar([x], [interval["iqm"]], yerr=error, marker="_", markersize=22, capsize=4, color=color)
             axis.scatter([x + 0.12] * len(means), means, s=16, color=color, alpha=0.6, zorder=3)
