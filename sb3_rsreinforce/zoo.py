@@ -13,6 +13,7 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo enjoy --algo rsreinforce --env CartPole-v1 -f logs
     rsreinforce-zoo record-video --algo rsreinforce --env CartPole-v1 -f logs -n 1000
     rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
+    rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3 --pilot-steps 100000
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``
@@ -48,6 +49,8 @@ ALGO = "rsreinforce"
 CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml"}
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
+OWN_COMMANDS = {"risk-eval": "sb3_rsreinforce.risk_eval", "choose-beta": "sb3_rsreinforce.beta_choice"}
+"""Our subcommands, each a module with ``main(argv)``."""
 NET_ARCHS = {
     "paper": {"pi": [16], "vf": [16]},
     "tiny": {"pi": [64], "vf": [64]},
@@ -350,23 +353,21 @@ def _one_line_storage_errors(command: str, storage: str | None) -> Iterator[None
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]`` or ``rsreinforce-zoo risk-eval [options]``"""
+    """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]``, or ``risk-eval`` or ``choose-beta`` [options]"""
     args = list(sys.argv[1:] if argv is None else argv)
-    if not args or args[0] in ("-h", "--help") or args[0] not in (*SCRIPTS, "risk-eval"):
-        usage = f"usage: rsreinforce-zoo {{{','.join(SCRIPTS)},risk-eval}} [options]\n"
+    if not args or args[0] in ("-h", "--help") or args[0] not in (*SCRIPTS, *OWN_COMMANDS):
+        usage = f"usage: rsreinforce-zoo {{{','.join((*SCRIPTS, *OWN_COMMANDS))}}} [options]\n"
         if args and args[0] not in ("-h", "--help"):
             sys.stderr.write(usage + f"rsreinforce-zoo: error: unknown command {args[0]!r}\n")
             raise SystemExit(2)
         sys.stdout.write(usage + __doc__)
         return
     command, rest = args[0], args[1:]
-    if command == "risk-eval":  # ours: see sb3_rsreinforce.risk_eval (which also draws, with Matplotlib)
+    if command in OWN_COMMANDS:  # ours: sb3_rsreinforce.risk_eval (which also draws) and sb3_rsreinforce.beta_choice
         with _one_line_errors(command, (*BAD_INPUT, KeyError)):
             require_extra("zoo", "rl_zoo3", "optuna", "matplotlib", feature="rsreinforce-zoo")
-            from sb3_rsreinforce import risk_eval
-
             register()
-            risk_eval.main(rest)
+            importlib.import_module(OWN_COMMANDS[command]).main(rest)
         return
     algo = _option_value(rest, "--algo")
     if algo is None:

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from sb3_rsreinforce.common.risk import certainty_equivalent, cvar, kish_ess, return_statistics
+from sb3_rsreinforce.common.risk import certainty_equivalent, cvar, kish_ess, propose_betas, return_statistics
 
 
 def test_cvar_by_hand():
@@ -51,3 +51,33 @@ def test_return_statistics():
         "cvar": 1.5,
         "certainty_equiv": 2.5,
     }
+
+
+def test_propose_betas_by_hand():
+    # samples -2, 0, 2: std sqrt(8/3) = 1.63299; beta = -t / 1.63299 to two significant figures
+    result = propose_betas(np.array([-2.0, 0.0, 2.0]))
+    assert result["scale"] == pytest.approx(math.sqrt(8 / 3))
+    assert result["largest"] == 2.0 and result["n_samples"] == 3
+    assert [p["target"] for p in result["proposals"]] == [0.1, 0.3, 1.0]
+    assert [p["beta"] for p in result["proposals"]] == [-0.061, -0.18, -0.61]
+    assert [p["largest_exponent"] for p in result["proposals"]] == pytest.approx([0.122, 0.36, 1.22])
+    seeking = propose_betas([10.0, 30.0], targets=(2.0,), risk="seeking")  # std 10: beta = 2 / 10
+    assert seeking["proposals"] == [{"target": 2.0, "beta": 0.2, "largest_exponent": pytest.approx(6.0)}]
+    # a shift of the samples changes nothing (returns and advantages alike)
+    assert propose_betas([1000.0, 1002.0])["proposals"][0]["beta"] == propose_betas([0.0, 2.0])["proposals"][0]["beta"] == -0.1
+
+
+@pytest.mark.parametrize(
+    ("samples", "kwargs", "message"),
+    [
+        ([1.0], {}, "at least 2 finite"),
+        ([1.0, math.nan], {}, "at least 2 finite"),
+        ([3.0, 3.0], {}, "not all be equal"),
+        ([0.0, 1.0], {"targets": (0.1, 0.0)}, "targets must be positive"),
+        ([0.0, 1.0], {"targets": ()}, "targets must be positive"),
+        ([0.0, 1.0], {"risk": "neutral"}, "risk must be 'averse' or 'seeking'"),
+    ],
+)
+def test_propose_betas_rejects_bad_input_by_name(samples, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        propose_betas(samples, **kwargs)

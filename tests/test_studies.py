@@ -15,6 +15,7 @@ from sb3_rsreinforce.experiments import cli
 from sb3_rsreinforce.experiments.runner import read_records
 from sb3_rsreinforce.experiments.studies import (
     STUDIES,
+    beta_choice,
     defaults,
     gaussian_choice,
     paper,
@@ -38,6 +39,7 @@ COMMITTED = [
     (learning, "rsdqn/learning", ("summary.md",)),
     (gaussian_choice, "rssac/gaussian_choice", ("summary.md", "summary.json")),
     (learning, "rssac/learning", ("summary.md",)),
+    (beta_choice, "risk/beta_choice", ("summary.md", "summary.json")),
 ]
 
 
@@ -119,7 +121,7 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     parser = cli.build_parser(STUDIES)
     assert set(STUDIES) == {
         "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
-        "gaussian-choice",
+        "gaussian-choice", "lunar-wind", "beta-choice",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
         args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])

@@ -1,10 +1,12 @@
 """
 Risk statistics of a set of episode returns, as pure NumPy functions (what RSReinforce logs to TensorBoard).
 
-All take a 1-D array of returns (or log-weights) and return a float.
+All take a 1-D array of returns (or log-weights) and return a float; :func:`propose_betas` turns a pilot's samples
+into betas.
 """
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -106,3 +108,45 @@ def return_statistics(returns: np.ndarray, beta: float, alpha: float = 0.1) -> d
         "cvar": cvar(returns, alpha),
         "certainty_equiv": certainty_equivalent(returns, beta),
     }
+
+
+BETA_TARGETS = (0.1, 0.3, 1.0)
+"""``|beta| * scale`` of the proposed betas: mild, moderate and strong (see :func:`propose_betas`)."""
+
+
+def propose_betas(samples: np.ndarray, targets: tuple[float, ...] = BETA_TARGETS, risk: str = "averse") -> dict[str, Any]:
+    """
+    Betas for a new env from what beta multiplies there, measured on a risk-neutral pilot run (the samples): the
+    advantages (RSPPO's ``exp(beta * A)``), the returns (RSReinforce's ``exp(beta * R)``) or the TD errors (RSDQN's
+    LinEx ``exp(beta * u)``). The scale is their standard deviation (ddof=0), and each target ``t`` gives
+    ``beta = -t / scale`` (``risk="averse"``) or ``+t / scale`` (``"seeking"``), to two significant figures.
+
+    The weights ``exp(beta * x)`` of two samples one spread apart differ by the factor ``exp(t)``: 1.1 at
+    ``t = 0.1`` (nearly risk-neutral), 1.35 at 0.3, 2.7 at 1 (the tail weighs much more than the mean: the criterion
+    gives up mean for it). ``largest_exponent`` is ``|beta| * max |x|`` over the pilot, against float32's limit of
+    88.7 for ``exp``.
+
+    :param samples: the pilot's advantages, returns or TD errors, at least 2, finite, not all equal
+    :param targets: the ``|beta| * scale`` of each proposal, each > 0
+    :param risk: ``"averse"`` (beta < 0) or ``"seeking"`` (beta > 0)
+    :return: ``scale``, ``largest`` (max |x|), ``n_samples`` and ``proposals``: per target, ``target``, ``beta`` and
+        ``largest_exponent``
+    :raises ValueError: for fewer than 2 samples, a non-finite one, a zero spread, a target <= 0 or another risk
+    """
+    values = np.asarray(samples, dtype=np.float64).reshape(-1)
+    if values.size < 2 or not np.all(np.isfinite(values)):
+        raise ValueError(f"samples must be at least 2 finite numbers, got {values.size} (finite: {np.isfinite(values).all()})")
+    scale = float(np.std(values))
+    if scale == 0:
+        raise ValueError(f"samples must not all be equal (all are {values[0]:g}): a pilot with no spread has no scale")
+    if not targets or any(not (np.isfinite(t) and t > 0) for t in targets):
+        raise ValueError(f"targets must be positive numbers, got {targets}")
+    if risk not in ("averse", "seeking"):
+        raise ValueError(f"risk must be 'averse' or 'seeking', got {risk!r}")
+    sign = -1.0 if risk == "averse" else 1.0
+    largest = float(np.max(np.abs(values)))
+    proposals = []
+    for target in targets:
+        beta = sign * float(f"{target / scale:.2g}")
+        proposals.append({"target": float(target), "beta": beta, "largest_exponent": abs(beta) * largest})
+    return {"scale": scale, "largest": largest, "n_samples": int(values.size), "proposals": proposals}

@@ -19,6 +19,7 @@ def zoo_train(
     timesteps: int | None,
     hyperparams: Sequence[str] = (),
     conf_file: str | None = None,
+    env_kwargs: Sequence[str] = (),
 ) -> None:
     """
     Train as a zoo user does: ``rsreinforce-zoo train`` in a subprocess, with the shipped config (or rl_zoo3's own
@@ -31,6 +32,8 @@ def zoo_train(
     :param timesteps: the training budget (``--n-timesteps``); None: the config's own
     :param hyperparams: ``-params`` entries, e.g. ``["beta:-0.1"]``
     :param conf_file: a YAML file of hyperparameters (``--conf-file``); None: the shipped one
+    :param env_kwargs: ``--env-kwargs`` entries, e.g. ``["enable_wind:True"]`` (the saved ``args.yml`` keeps them, and
+        :func:`zoo_evaluate` builds its test env with them)
     :raises subprocess.CalledProcessError: if training fails
     """
     command = [
@@ -43,6 +46,8 @@ def zoo_train(
         command += ["--conf-file", conf_file]
     if hyperparams:
         command += ["-params", *hyperparams]
+    if env_kwargs:
+        command += ["--env-kwargs", *env_kwargs]
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     subprocess.run(command, check=True, env=environment, stdout=subprocess.DEVNULL)
 

@@ -10,12 +10,14 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from sb3_rsreinforce.experiments.studies import (
+    beta_choice,
     defaults,
     gaussian_choice,
     paper,
     risky_path,
     robustness,
     learning,
+    lunar_wind,
     zoo_check,
 )
 from sb3_rsreinforce.experiments.study import Study
@@ -52,5 +54,7 @@ STUDIES: dict[str, Command] = {
     "learning": command(learning),
     "zoo-check": command(zoo_check),
     "gaussian-choice": command(gaussian_choice),
+    "lunar-wind": command(lunar_wind),
+    "beta-choice": command(beta_choice),
 }
 """Every study by its command name."""

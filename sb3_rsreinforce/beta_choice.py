@@ -1,0 +1,188 @@
+"""
+Choosing beta for a new env from a short risk-neutral pilot run: what beta multiplies there, and betas at chosen
+values of ``|beta| * scale`` (:func:`sb3_rsreinforce.common.risk.propose_betas`).
+
+    rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3 [--env-kwargs enable_wind:True] \\
+        [--pilot-steps 100000] [--targets 0.1 0.3 1] [--risk averse] [-o choose_beta.json]
+
+The pilot is the member at ``beta = 0`` (PPO, DQN, REINFORCE exactly) with the shipped zoo entry's other settings,
+built the way ``rsreinforce-zoo train`` builds it, for ``--pilot-steps`` (default: a tenth of the entry's budget).
+What it measures: RSPPO's GAE advantages of the last rollout, RSReinforce's episode returns (the last 100
+episodes), RSDQN's TD errors ``y - Q(s, a)`` on its replay buffer.
+"""
+
+import argparse
+import contextlib
+import io
+import json
+import tempfile
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+from sb3_rsreinforce.common.risk import BETA_TARGETS, propose_betas
+from sb3_rsreinforce.rsdqn import RSDQN
+from sb3_rsreinforce.rsreinforce import RSReinforce
+
+QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error"}
+"""What beta multiplies in each member's exponential, as :func:`pilot_samples` names it."""
+PILOT_SAMPLES = 10_000
+"""How many advantages or TD errors are kept: the last rollouts' (at least this many), or this many transitions of an
+off-policy pilot's replay buffer."""
+
+
+class RolloutAdvantages(BaseCallback):
+    """
+    Keeps the GAE advantages of an on-policy model's last rollouts, at least ``PILOT_SAMPLES`` of them (or all), as
+    ``on_rollout_end`` sees them: before RSPPO would change them.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rollouts: deque[np.ndarray] = deque()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        assert isinstance(self.model, OnPolicyAlgorithm)  # choose_beta passes it to on-policy pilots only
+        self.rollouts.append(self.model.rollout_buffer.advantages.reshape(-1).astype(np.float64))
+        while len(self.rollouts) > 1 and sum(len(r) for r in self.rollouts) - len(self.rollouts[0]) >= PILOT_SAMPLES:
+            self.rollouts.popleft()
+
+
+def check_risk_neutral(model: BaseAlgorithm) -> None:
+    """:raises ValueError: if ``model`` has a beta other than 0"""
+    beta = getattr(model, "beta", 0.0)
+    if beta != 0:
+        raise ValueError(f"the pilot must be risk-neutral (beta 0, its parent exactly), got beta={beta}")
+
+
+def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = None) -> tuple[str, np.ndarray]:
+    """
+    What beta multiplies, from a risk-neutral model after its pilot run (``learn``): the last 100 episode returns of
+    RSReinforce (its Monitor's), the GAE advantages of PPO, A2C or RSPPO (those ``advantages`` kept, else the last
+    rollout's), or the TD errors of RSDQN on ``PILOT_SAMPLES`` transitions of its replay buffer.
+
+    :param model: the pilot, at ``beta == 0`` (or an SB3 on-policy parent), after ``learn``
+    :param advantages: the callback that was passed to the on-policy pilot's ``learn``
+    :return: the quantity's name (``"return"``, ``"advantage"`` or ``"td_error"``) and its samples
+    :raises ValueError: if the model is not risk-neutral, or has not collected anything yet
+    :raises TypeError: for another kind of model
+    """
+    check_risk_neutral(model)
+    if isinstance(model, RSReinforce):
+        returns = np.array([info["r"] for info in model.ep_info_buffer or []], dtype=np.float64)
+        if returns.size < 2:
+            raise ValueError(f"the pilot finished {returns.size} episodes (Monitor's); it needs 2 or more: run it longer")
+        return "return", returns
+    if isinstance(model, OnPolicyAlgorithm):
+        if advantages is not None and advantages.rollouts:
+            return "advantage", np.concatenate(advantages.rollouts)
+        if not model.rollout_buffer.full:
+            raise ValueError("the pilot has not collected a rollout yet: call learn first")
+        return "advantage", model.rollout_buffer.advantages.reshape(-1).astype(np.float64)
+    if isinstance(model, RSDQN):
+        buffer = model.replay_buffer
+        if buffer is None or buffer.size() < 2:
+            raise ValueError("the pilot's replay buffer holds fewer than 2 transitions: call learn first")
+        data = buffer.sample(min(PILOT_SAMPLES, buffer.size()), env=model._vec_normalize_env)
+        with th.no_grad():
+            q_values = th.gather(model.q_net(data.observations), dim=1, index=data.actions.long())
+            errors = model.td_targets(data) - q_values
+        return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
+    kind = type(model).__name__
+    raise TypeError(f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO) or RSDQN, got {kind}")
+
+
+def choose_beta(
+    model: BaseAlgorithm, pilot_steps: int, targets: tuple[float, ...] = BETA_TARGETS, risk: str = "averse"
+) -> dict[str, Any]:
+    """
+    Run the risk-neutral ``model`` for ``pilot_steps`` and propose betas from what it measured.
+
+        pilot = RSPPO("MlpPolicy", env, beta=0.0, seed=0)
+        choose_beta(pilot, 20_000)["proposals"]   # [{"target": 0.1, "beta": ..., "largest_exponent": ...}, ...]
+
+    :param model: a member at ``beta == 0`` (or PPO, A2C), not trained yet
+    :param pilot_steps: the pilot's budget (``learn(pilot_steps)``)
+    :param targets: the ``|beta| * scale`` of each proposal
+    :param risk: ``"averse"`` (beta < 0) or ``"seeking"`` (beta > 0)
+    :return: :func:`~sb3_rsreinforce.common.risk.propose_betas`'s result with ``quantity`` and ``pilot_steps``
+    """
+    propose_betas(np.array([0.0, 1.0]), targets, risk)  # bad targets or risk: an error now, not after the pilot
+    check_risk_neutral(model)
+    on_policy = isinstance(model, OnPolicyAlgorithm) and not isinstance(model, RSReinforce)
+    advantages = RolloutAdvantages() if on_policy else None
+    model.learn(pilot_steps, callback=advantages)
+    quantity, samples = pilot_samples(model, advantages)
+    return {"quantity": quantity, "pilot_steps": int(pilot_steps), **propose_betas(samples, targets, risk)}
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    from rl_zoo3.utils import StoreDict
+
+    parser = argparse.ArgumentParser(prog="rsreinforce-zoo choose-beta", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algo", required=True, choices=sorted(QUANTITIES), help="the member to choose beta for")
+    parser.add_argument("--env", required=True, help="the env id (with a shipped zoo entry, or --conf-file's)")
+    parser.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, help="as rl_zoo3's train: k:v ...")
+    parser.add_argument("--conf-file", default=None, help="a YAML of hyperparameters (default: the shipped one)")
+    parser.add_argument("--pilot-steps", type=int, default=None, help="the pilot's budget (default: a tenth of the entry's)")
+    parser.add_argument("--targets", nargs="+", type=float, default=list(BETA_TARGETS), help="|beta| * scale of each")
+    parser.add_argument("--risk", choices=("averse", "seeking"), default="averse")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("-o", "--output", type=Path, default=Path("choose_beta.json"), help="the JSON written")
+    args = parser.parse_args(argv)
+    if args.pilot_steps is not None and args.pilot_steps < 1:
+        parser.error(f"--pilot-steps must be >= 1, got {args.pilot_steps}")
+    if any(not target > 0 for target in args.targets):
+        parser.error(f"--targets must be positive, got {args.targets}")
+    return args
+
+
+def build_pilot(algo: str, env_id: str, config: str, env_kwargs: dict[str, Any], pilot_steps: int | None, seed: int) -> Any:
+    """:return: the zoo's model for ``algo`` on ``env_id`` at ``beta = 0`` (with the entry's other settings), and its budget"""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    with tempfile.TemporaryDirectory() as folder, contextlib.redirect_stdout(io.StringIO()):  # rl_zoo3 prints its config
+        manager = ExperimentManager(
+            argparse.Namespace(), algo, env_id, folder, n_timesteps=0, eval_freq=-1, hyperparams={"beta": 0.0},
+            env_kwargs=env_kwargs, seed=seed, verbose=0, device="cpu", config=config,
+        )  # fmt: skip
+        built = manager.setup_experiment()
+    assert built is not None  # None only when optimising hyperparameters
+    model = built[0]
+    steps = pilot_steps if pilot_steps is not None else max(1, manager.n_timesteps // 10)
+    return model, steps
+
+
+def main(argv: Sequence[str]) -> None:
+    """Run the pilot, print the proposals, write the JSON."""
+    from sb3_rsreinforce.zoo import CONFIG_FILES, config_path
+
+    args = parse_args(argv)
+    config = args.conf_file or str(config_path(CONFIG_FILES[args.algo]))
+    model, steps = build_pilot(args.algo, args.env, config, args.env_kwargs, args.pilot_steps, args.seed)
+    try:
+        result = choose_beta(model, steps, tuple(args.targets), args.risk)
+    finally:
+        model.env.close()
+    print(
+        f"{args.algo} on {args.env}: pilot at beta 0 for {steps} steps; {result['quantity']}s: "
+        f"scale (std) {result['scale']:.4g}, largest |x| {result['largest']:.4g} over {result['n_samples']} samples"
+    )
+    print("| |beta| * scale | beta | |beta| * largest |x| |")
+    print("| --- | --- | --- |")
+    for proposal in result["proposals"]:
+        print(f"| {proposal['target']:g} | {proposal['beta']:g} | {proposal['largest_exponent']:.3g} |")
+    document = {"algo": args.algo, "env": args.env, "env_kwargs": args.env_kwargs, "seed": args.seed, **result}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(document, indent=2))
+    print(f"wrote {args.output}; train with -params beta:{result['proposals'][0]['beta']:g} (or another proposal)")

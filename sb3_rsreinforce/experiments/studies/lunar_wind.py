@@ -1,0 +1,329 @@
+"""
+Benchmark 3: crashes on windy LunarLander, and what lowering them costs in mean return.
+
+Every arm trains on ``LunarLander-v3`` with ``enable_wind=True`` (gymnasium's default wind, ``wind_power=15``, and
+turbulence, ``turbulence_power=1.5``) through the RL Zoo, as a zoo user would, at the zoo's budget: PPO with rl_zoo3's
+tuned settings, RSPPO with the shipped entry at each of ``--rsppo-betas``, DQN with rl_zoo3's settings and RSDQN with
+the shipped entry at each of ``--rsdqn-betas``. The betas are the ones ``rsreinforce-zoo choose-beta`` proposes for
+this env (see the guide "Choosing beta"). Training adds :class:`~sb3_rsreinforce.envs.lunar.LunarLanderOutcome`
+(``env_wrapper``), so the saved model's test env reports how each episode ended, and ``risk-eval`` reads it too.
+
+Each final model is evaluated over ``EVAL_EPISODES`` episodes with sampled and with deterministic actions on the
+training wind, and with deterministic actions at every ``wind_power`` of ``WIND_SWEEP`` (turbulence unchanged). Per
+episode: the return and how it ended, crashed (gymnasium's -100 termination: the body touched the ground or the lander
+left the screen), landed (its +100 "at rest" termination) or truncated at 1000 steps (hovering). Per arm: IQMs over
+seeds, with 95% bootstrap intervals, of the crash, landing and hover rates, the mean return and CVaR_0.1.
+
+    python -m sb3_rsreinforce.experiments lunar-wind --seeds 10 --workers 2 --out docs/results/risk/lunar_wind
+
+Writes ``summary.json`` (per arm: ``seeds``, ``crash_rate``, ``landing_rate``, ``hover_rate``, ``mean`` and
+``cvar`` with sampled actions, the same under ``deterministic``, and ``wind_sweep``: the deterministic crash rate per
+``wind_power``), ``summary.md``, ``frontier.png`` (drawn by ``risk-eval``'s own frontier, with crashes as failures)
+and ``wind_sweep.png``.
+"""
+
+import argparse
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
+from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+from sb3_rsreinforce.experiments.zoo_runs import zoo_train
+
+HELP = "benchmark 3: crash, landing and hover rates on windy LunarLander, PPO/DQN against RSPPO/RSDQN"
+OUT = "runs/lunar_wind"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
+
+ENV = "LunarLander-v3"
+ENV_KWARGS = ("enable_wind:True",)
+"""gymnasium's wind at its defaults: ``wind_power`` 15, ``turbulence_power`` 1.5."""
+WRAPPER = "env_wrapper:'sb3_rsreinforce.envs.lunar.LunarLanderOutcome'"
+ALGOS = ("ppo", "rsppo", "dqn", "rsdqn")
+CONFIGS = {"ppo": "rsppo.yml", "rsppo": "rsppo.yml", "dqn": "rsdqn.yml", "rsdqn": "rsdqn.yml"}
+"""Where each algorithm's budget is read (our YAML's budgets are rl_zoo3's for the parent)."""
+RSPPO_BETAS = (-0.0029, -0.0088, -0.029)
+RSDQN_BETAS = (-0.0081, -0.024, -0.081)
+"""``rsreinforce-zoo choose-beta --algo rsppo`` (``rsdqn``) ``--env LunarLander-v3 --env-kwargs enable_wind:True``'s
+proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
+TRAINING_WIND = 15.0
+WIND_SWEEP = (0.0, 5.0, 10.0, 15.0, 20.0)
+EVAL_EPISODES = 100
+EVAL_ENVS = 10
+"""Test envs stepped together (SB3's ``evaluate_policy`` spreads the episodes evenly over them)."""
+CVAR_ALPHA = 0.1
+OUTCOME_CODES = {"crashed": "C", "landed": "L", "truncated": "T"}
+
+
+@dataclass(frozen=True)
+class LunarRun:
+    """One algorithm (at one beta, for ours) on windy LunarLander with one seed."""
+
+    algo: str
+    beta: float | None
+    seed: int
+    timesteps: int | None = None
+
+    @property
+    def arm(self) -> str:
+        return self.algo if self.beta is None else f"{self.algo}_beta{self.beta:g}"
+
+    @property
+    def name(self) -> str:
+        return f"{self.arm}__seed{self.seed}" + (f"__{self.timesteps}steps" if self.timesteps else "")
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / self.arm / f"{self.name}.json"
+
+    def train(self, out: Path) -> dict[str, Any]:
+        import yaml
+
+        from sb3_rsreinforce.zoo import config_path
+
+        if self.timesteps is None:
+            config = yaml.safe_load(config_path(CONFIGS[self.algo]).read_text())
+            steps = int(float(config[ENV]["n_timesteps"]))
+        else:
+            steps = self.timesteps
+        params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"])
+        folder = out / "zoo" / self.name
+        start = time.perf_counter()
+        zoo_train(self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
+        trained = time.perf_counter()
+        evaluations = {
+            "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
+            "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
+        }
+        for wind in WIND_SWEEP:
+            if wind != TRAINING_WIND:
+                evaluations[f"wind{wind:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, wind)
+        return {
+            "spec": asdict(self),
+            "timesteps": steps,
+            "train_seconds": round(trained - start, 1),
+            "eval_seconds": round(time.perf_counter() - trained, 1),
+            "evaluations": evaluations,
+        }
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        expected = 2 + sum(wind != TRAINING_WIND for wind in WIND_SWEEP)
+        evaluations = record.get("evaluations", {})
+        return len(evaluations) == expected and all(len(e["outcomes"]) == EVAL_EPISODES for e in evaluations.values())
+
+
+RUN = LunarRun
+
+
+def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power: float | None = None) -> dict[str, Any]:
+    """
+    The final model's episodes (``EVAL_EPISODES``) through SB3's ``evaluate_policy``, on the test env that
+    ``risk-eval`` builds (the saved env kwargs and wrapper), at the training wind or at ``wind_power``.
+
+    :return: the returns (2 decimals), lengths, and outcomes as one letter per episode (``OUTCOME_CODES``)
+    """
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from sb3_rsreinforce.risk_eval import load
+    from sb3_rsreinforce.zoo import register
+
+    register()
+    setting = {} if wind_power is None else {"wind_power": wind_power}
+    model, env = load(algo, ENV, str(folder), 0, setting, seed=seed, n_envs=EVAL_ENVS)
+    outcomes: list[str] = []
+
+    def record(local: dict[str, Any], _: dict[str, Any]) -> None:
+        if local["done"] and "episode" in local["info"]:  # evaluate_policy counts the episode at Monitor's info
+            outcomes.append(OUTCOME_CODES[local["info"]["outcome"]])
+
+    env.seed(seed)
+    try:
+        returns, lengths = evaluate_policy(
+            model, env, EVAL_EPISODES, deterministic=deterministic, return_episode_rewards=True, warn=False, callback=record
+        )
+    finally:
+        env.close()
+    assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
+    return {"returns": [round(float(r), 2) for r in returns], "lengths": lengths, "outcomes": "".join(outcomes)}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Algorithms, their betas, seeds and the budget."""
+    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    parser.add_argument("--rsppo-betas", nargs="+", type=float, default=list(RSPPO_BETAS))
+    parser.add_argument("--rsdqn-betas", nargs="+", type=float, default=list(RSDQN_BETAS))
+    add_seed_arguments(parser, 10)
+    parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
+
+
+def runs(args: argparse.Namespace) -> list[LunarRun]:
+    """Seed by seed, every arm (so that a partial sweep has every arm at its first seeds)."""
+    betas = {"ppo": [None], "dqn": [None], "rsppo": args.rsppo_betas, "rsdqn": args.rsdqn_betas}
+    for name in ("rsppo_betas", "rsdqn_betas"):
+        if any(beta == 0 for beta in getattr(args, name)):
+            raise ValueError(f"--{name.replace('_', '-')}: beta 0 is the parent's arm (ppo, dqn), got 0")
+    return [
+        LunarRun(algo, beta, seed, args.timesteps) for seed in seed_range(args) for algo in args.algos for beta in betas[algo]
+    ]
+
+
+def episode_measures(evaluation: dict[str, Any]) -> dict[str, float]:
+    """One evaluation's crash, landing and hover rates, mean return and CVaR_0.1."""
+    from sb3_rsreinforce.common.risk import cvar
+
+    outcomes = np.array(list(evaluation["outcomes"]))
+    return {
+        "crash_rate": float(np.mean(outcomes == "C")),
+        "landing_rate": float(np.mean(outcomes == "L")),
+        "hover_rate": float(np.mean(outcomes == "T")),
+        "mean": float(np.mean(evaluation["returns"])),
+        "cvar": cvar(np.asarray(evaluation["returns"], dtype=np.float64), CVAR_ALPHA),
+    }
+
+
+MEASURES = ("crash_rate", "landing_rate", "hover_rate", "mean", "cvar")
+
+
+def arm_order(record: dict[str, Any]) -> tuple[int, float, int]:
+    spec = record["spec"]
+    return ALGOS.index(spec["algo"]), -(spec["beta"] or 0.0), spec["seed"]
+
+
+def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per arm (in ``ALGOS`` order, then from mild to strong beta), the IQM over seeds of every measure."""
+    arms: dict[str, list[dict[str, Any]]] = {}
+    for record in sorted(records, key=arm_order):
+        arms.setdefault(LunarRun(**record["spec"]).arm, []).append(record)
+    summary: dict[str, Any] = {}
+    for arm, rows in arms.items():
+        spec = rows[0]["spec"]
+        entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "seeds": len(rows)}
+        for mode in ("sampled", "deterministic"):
+            per_seed = [episode_measures(row["evaluations"][mode]) for row in rows]
+            measures = {name: iqm_with_interval([m[name] for m in per_seed]) for name in MEASURES}
+            if mode == "sampled":
+                entry.update(measures)
+            else:
+                entry["deterministic"] = measures
+        entry["wind_sweep"] = {
+            f"{wind:g}": iqm_with_interval(
+                [
+                    episode_measures(row["evaluations"]["deterministic" if wind == TRAINING_WIND else f"wind{wind:g}"])[
+                        "crash_rate"
+                    ]
+                    for row in rows
+                ]
+            )
+            for wind in WIND_SWEEP
+        }
+        entry["train_hours"] = round(sum(row["train_seconds"] for row in rows) / 3600, 2)
+        summary[arm] = entry
+    return summary
+
+
+def interval_text(value: dict[str, float], digits: int) -> str:
+    return f"{value['iqm']:.{digits}f} [{value['ci_low']:.{digits}f}, {value['ci_high']:.{digits}f}]"
+
+
+def table(summary: dict[str, Any], partial: bool) -> str:
+    """The Markdown summary: the sampled and deterministic measures per arm, then the wind sweep's crash rates."""
+    lines = []
+    if partial:
+        lines += ["**Partial results**: fewer seeds than asked for in some arms (the sweep is resumable).", ""]
+    lines += [
+        f"Windy LunarLander-v3 (wind_power {TRAINING_WIND:g}, turbulence 1.5), {EVAL_EPISODES} episodes per seed and "
+        "mode. IQM over seeds [95% bootstrap].",
+        "",
+    ]
+    header = "| arm | seeds | crash rate | landing rate | hover rate | mean | CVaR_0.1 |"
+    for mode in ("sampled", "deterministic"):
+        lines += [f"{mode.capitalize()} actions:", "", header, "| --- | --- | --- | --- | --- | --- | --- |"]
+        for arm, entry in summary.items():
+            measures = entry if mode == "sampled" else entry["deterministic"]
+            cells = [interval_text(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
+            lines.append(f"| {arm} | {entry['seeds']} | " + " | ".join(cells) + " |")
+        lines.append("")
+    winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
+    lines += [
+        "Crash rate on the wind sweep (deterministic actions):",
+        "",
+        f"| arm | {winds} |",
+        "| --- | " + " | ".join("---" for _ in WIND_SWEEP) + " |",
+    ]
+    for arm, entry in summary.items():
+        lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry["wind_sweep"].values()) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The records as ``risk-eval``'s results (sampled actions, training wind), crashes as its info flags."""
+    return [
+        {
+            "model": LunarRun(**record["spec"]).name,
+            "algo": record["spec"]["algo"],
+            "beta": record["spec"]["beta"],
+            "perturbation": {},
+            "report": {
+                "returns": record["evaluations"]["sampled"]["returns"],
+                "mean": episode_measures(record["evaluations"]["sampled"])["mean"],
+                "cvar": {f"{CVAR_ALPHA:g}": episode_measures(record["evaluations"]["sampled"])["cvar"]},
+                "info_flags": [code == "C" for code in record["evaluations"]["sampled"]["outcomes"]],
+            },
+        }
+        for record in sorted(records, key=arm_order)
+    ]
+
+
+FAMILIES = {"ppo": ("ppo", "rsppo"), "dqn": ("dqn", "rsdqn")}
+"""Each parent with its member: one panel each in the wind sweep's figure."""
+
+
+def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
+    """
+    The deterministic crash rate against wind_power, one panel per family (the parent dashed in black, the member's
+    betas from mild to strong in darkening colours), each arm with its seed interval; one shared y scale.
+    """
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
+
+    families = [(parent, algos) for parent, algos in FAMILIES.items() if any(e["algo"] in algos for e in summary.values())]
+    figure = Figure(figsize=(5.6 * len(families), 4.8), layout="constrained")
+    axes = figure.subplots(1, len(families), squeeze=False, sharey=True)[0]
+    for axis, (parent, algos) in zip(axes, families, strict=True):
+        arms = [(arm, entry) for arm, entry in summary.items() if entry["algo"] in algos]
+        members = [arm for arm, entry in arms if entry["algo"] != parent]
+        for arm, entry in arms:
+            cells = [entry["wind_sweep"][f"{wind:g}"] for wind in WIND_SWEEP]
+            color: Any = "black"
+            style = "--"
+            if entry["algo"] != parent:
+                color, style = colormaps["viridis"](0.8 - 0.6 * members.index(arm) / max(1, len(members) - 1)), "-"
+            seeds = f"{entry['seeds']} seed{'s' if entry['seeds'] > 1 else ''}"
+            axis.plot(WIND_SWEEP, [c["iqm"] for c in cells], style, marker="o", color=color, label=f"{arm} ({seeds})")
+            axis.fill_between(WIND_SWEEP, [c["ci_low"] for c in cells], [c["ci_high"] for c in cells], color=color, alpha=0.12)
+        axis.axvline(TRAINING_WIND, color="gray", linewidth=0.8)
+        axis.set_title(f"{parent.upper()} and RS{parent.upper()} (trained at wind_power {TRAINING_WIND:g})", fontsize=10)
+        axis.set(xlabel="wind_power at evaluation (gymnasium's units)", xticks=WIND_SWEEP)
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below: off the data
+    axes[0].set_ylabel("crash rate, deterministic actions (fraction of episodes)")
+    figure.savefig(path, dpi=110)
+
+
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.json``, ``summary.md`` (also printed), ``frontier.png`` and ``wind_sweep.png``."""
+    from sb3_rsreinforce.risk_eval import frontier_points, plot_frontier
+
+    summary = summarise(records)
+    seeds = [entry["seeds"] for entry in summary.values()]
+    partial = len(set(seeds)) > 1 or (bool(seeds) and seeds[0] < 10)
+    document = {"env": ENV, "env_kwargs": list(ENV_KWARGS), "partial": partial, "arms": summary}
+    write_summary(out, table(summary, partial), document, echo=True)
+    if records:
+        points = frontier_points(frontier_results(records), CVAR_ALPHA, failure_info="crashed")
+        plot_frontier(points, CVAR_ALPHA, "crashed (sampled actions)", out / "frontier.png")
+        plot_wind_sweep(summary, out / "wind_sweep.png")
+    return document

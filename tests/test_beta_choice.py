@@ -1,0 +1,106 @@
+"""choose_beta's pilots (what each member's beta multiplies) and the ``rsreinforce-zoo choose-beta`` command."""
+
+import json
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO, SAC
+
+from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+from sb3_rsreinforce.beta_choice import RolloutAdvantages, choose_beta, pilot_samples
+from sb3_rsreinforce.common.risk import propose_betas
+
+
+def test_an_on_policy_pilot_measures_the_gae_advantages_of_its_rollouts():
+    model = RSPPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, beta=0.0, seed=0, device="cpu")
+    recorder = RolloutAdvantages()
+    model.learn(192, callback=recorder)
+    quantity, samples = pilot_samples(model, recorder)
+    assert quantity == "advantage" and samples.shape == (192,)  # three rollouts of 64, all kept (fewer than 10k)
+    np.testing.assert_array_equal(samples[-64:], model.rollout_buffer.advantages.reshape(-1))  # the last one, as GAE left it
+    assert not np.array_equal(samples[:64], samples[-64:])
+    result = choose_beta(PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu"), 192)
+    assert result["quantity"] == "advantage" and result["n_samples"] == 192 and result["pilot_steps"] == 192
+    assert result == {"quantity": "advantage", "pilot_steps": 192, **propose_betas(samples)}  # RSPPO at beta 0 is PPO
+
+
+def test_the_recorder_keeps_the_last_rollouts_that_make_the_sample_size(monkeypatch):
+    from sb3_rsreinforce import beta_choice
+
+    monkeypatch.setattr(beta_choice, "PILOT_SAMPLES", 100)
+    recorder, seen = RolloutAdvantages(), []
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=48, batch_size=48, n_epochs=1, seed=0, device="cpu")
+    for _ in range(5):
+        model.learn(48, callback=recorder, reset_num_timesteps=False)
+        seen.append(model.rollout_buffer.advantages.reshape(-1).copy())
+    assert [len(r) for r in recorder.rollouts] == [48] * 3  # 2 of them are 96 < 100 samples, 3 are enough
+    for kept, last in zip(recorder.rollouts, seen[-3:], strict=True):
+        np.testing.assert_array_equal(kept, last)
+
+
+def test_a_reinforce_pilot_measures_its_episode_returns():
+    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=0.0, n_episodes=5, seed=0, device="cpu")
+    result = choose_beta(model, 600)
+    returns = np.array([info["r"] for info in model.ep_info_buffer])
+    assert result["quantity"] == "return" and result["n_samples"] == len(returns) >= 10
+    assert result["scale"] == pytest.approx(np.std(returns)) and result["largest"] == np.max(returns)
+    assert all(p["beta"] < 0 for p in result["proposals"])
+
+
+def test_an_off_policy_pilot_measures_the_td_errors_on_its_replay_buffer():
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, learning_starts=100, seed=0, device="cpu")
+    result = choose_beta(model, 400, targets=(0.5,), risk="seeking")
+    assert result["quantity"] == "td_error" and result["n_samples"] == 400  # the whole buffer (fewer than 10k)
+    assert result["proposals"][0]["beta"] == pytest.approx(float(f"{0.5 / result['scale']:.2g}"))
+    assert result["proposals"][0]["beta"] > 0
+    # at a zero Q-network and target network the TD errors are the rewards: +1 everywhere, no spread
+    zero = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, learning_starts=10_000, seed=0, device="cpu")
+    zero.learn(50)
+    for network in (zero.q_net, zero.q_net_target):
+        for parameter in network.parameters():
+            parameter.data.zero_()
+    quantity, errors = pilot_samples(zero)
+    assert quantity == "td_error" and np.all(errors == 1.0) and errors.size == zero.replay_buffer.size() >= 50
+
+
+def test_a_pilot_must_be_risk_neutral_and_of_a_known_family():
+    with pytest.raises(ValueError, match=r"risk-neutral \(beta 0.*got beta=-0.01"):
+        choose_beta(RSPPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, beta=-0.01, device="cpu"), 64)
+    with pytest.raises(TypeError, match=r"pilot_samples takes RSReinforce, an on-policy actor-critic .* got SAC"):
+        choose_beta(SAC("MlpPolicy", "Pendulum-v1", learning_starts=10, device="cpu"), 20)
+    with pytest.raises(ValueError, match="has not collected a rollout"):
+        pilot_samples(PPO("MlpPolicy", "CartPole-v1", device="cpu"))
+    with pytest.raises(ValueError, match="targets must be positive"):  # before any pilot step
+        choose_beta(PPO("MlpPolicy", "CartPole-v1", device="cpu"), 10**9, targets=(-1.0,))
+
+
+@pytest.mark.slow
+def test_choose_beta_command_runs_the_shipped_entry_at_beta_zero_and_writes_its_proposals(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("rl_zoo3")
+    from sb3_rsreinforce import zoo
+
+    monkeypatch.chdir(tmp_path)
+    zoo.main(["choose-beta", "--algo", "rsppo", "--env", "CartPole-v1", "--pilot-steps", "256", "--targets", "0.2", "1"])
+    assert "train with -params beta:" in capsys.readouterr().out
+    assert [p["target"] for p in json.loads((tmp_path / "choose_beta.json").read_text())["proposals"]] == [0.2, 1.0]
+    output = tmp_path / "out" / "beta.json"
+    zoo.main(["choose-beta", "--algo", "rsppo", "--env", "CartPole-v1", "--pilot-steps", "512", "-o", str(output)])
+    printed = capsys.readouterr().out
+    document = json.loads(output.read_text())
+    assert document["algo"] == "rsppo" and document["quantity"] == "advantage" and document["pilot_steps"] == 512
+    assert document["n_samples"] == 512  # the shipped entry: 8 envs x 32 steps per rollout, two rollouts
+    assert [p["target"] for p in document["proposals"]] == [0.1, 0.3, 1.0]
+    assert [p["beta"] for p in document["proposals"]] == [-float(f"{t / document['scale']:.2g}") for t in (0.1, 0.3, 1.0)]
+    assert f"| 0.1 | {document['proposals'][0]['beta']:g} |" in printed
+
+
+def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
+    pytest.importorskip("rl_zoo3")
+    from sb3_rsreinforce import zoo
+
+    with pytest.raises(SystemExit) as exit_info:
+        zoo.main(["choose-beta", "--algo", "rsppo", "--env", "CartPole-v1", "--targets", "0"])
+    assert exit_info.value.code == 2 and "--targets must be positive" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        zoo.main(["choose-beta", "--algo", "rssac", "--env", "Pendulum-v1"])
+    assert exit_info.value.code == 2 and "invalid choice: 'rssac'" in capsys.readouterr().err

@@ -1,0 +1,89 @@
+"""Benchmark 3's study (windy LunarLander): its runs, and its summary of hand-made records."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from sb3_rsreinforce.experiments.studies import lunar_wind
+from sb3_rsreinforce.experiments.studies.lunar_wind import EVAL_EPISODES, LunarRun
+
+
+def arguments(**overrides):
+    values = {"algos": ["ppo", "rsppo"], "rsppo_betas": [-0.01, -0.1], "rsdqn_betas": [-0.1], "seeds": 2,
+              "first_seed": 0, "timesteps": None} | overrides  # fmt: skip
+    return argparse.Namespace(**values)
+
+
+def test_runs_go_seed_by_seed_over_every_arm_and_reject_beta_zero():
+    runs = lunar_wind.runs(arguments())
+    assert [(r.algo, r.beta, r.seed) for r in runs] == [
+        ("ppo", None, 0), ("rsppo", -0.01, 0), ("rsppo", -0.1, 0), ("ppo", None, 1), ("rsppo", -0.01, 1), ("rsppo", -0.1, 1),
+    ]  # fmt: skip
+    assert runs[1].arm == "rsppo_beta-0.01" and runs[1].name == "rsppo_beta-0.01__seed0"
+    with pytest.raises(ValueError, match="--rsdqn-betas: beta 0 is the parent's arm"):
+        lunar_wind.runs(arguments(algos=["rsdqn"], rsdqn_betas=[0.0]))
+
+
+def evaluation(crashes: int, landings: int, returns: list[float] | None = None) -> dict:
+    hovers = EVAL_EPISODES - crashes - landings
+    outcomes = "C" * crashes + "L" * landings + "T" * hovers
+    values = returns if returns is not None else [-100.0] * crashes + [200.0] * landings + [50.0] * hovers
+    return {"returns": values, "lengths": [1000] * EVAL_EPISODES, "outcomes": outcomes}
+
+
+def record(algo, beta, seed, crashes, landings):
+    run = LunarRun(algo, beta, seed)
+    evaluations = {"sampled": evaluation(crashes, landings), "deterministic": evaluation(crashes // 2, landings)}
+    for wind in (0, 5, 10, 20):
+        evaluations[f"wind{wind}"] = evaluation(wind, 0)  # the crash rate is wind / 100
+    return {"spec": run.__dict__ | {}, "timesteps": 100, "train_seconds": 36.0, "eval_seconds": 1.0,
+            "evaluations": evaluations}  # fmt: skip
+
+
+def test_the_summary_gives_each_arms_rates_and_returns_as_iqms_over_seeds(tmp_path, capsys):
+    records = [record("ppo", None, 0, 40, 10), record("ppo", None, 1, 20, 30), record("rsppo", -0.01, 0, 10, 10)]
+    assert all(LunarRun(**r["spec"]).is_complete(r) for r in records)
+    document = lunar_wind.write_outputs(records, tmp_path)
+    ppo, rsppo = document["arms"]["ppo"], document["arms"]["rsppo_beta-0.01"]
+    assert list(document["arms"]) == ["ppo", "rsppo_beta-0.01"] and document["partial"] is True
+    assert ppo["seeds"] == 2 and rsppo["seeds"] == 1 and rsppo["beta"] == -0.01
+    assert ppo["crash_rate"]["iqm"] == pytest.approx(0.3) and ppo["landing_rate"]["iqm"] == pytest.approx(0.2)
+    assert ppo["hover_rate"]["iqm"] == pytest.approx(0.5)
+    # seed 0: 40 x -100 + 10 x 200 + 50 x 50 = 500 over 100; seed 1: -2000 + 6000 + 2500 = 65; CVaR_0.1: -100 both
+    assert ppo["mean"]["iqm"] == pytest.approx((5.0 + 65.0) / 2) and ppo["cvar"]["iqm"] == pytest.approx(-100.0)
+    assert ppo["deterministic"]["crash_rate"]["iqm"] == pytest.approx(0.15)
+    assert ppo["wind_sweep"] == {
+        "0": pytest.approx({"iqm": 0.0, "ci_low": 0.0, "ci_high": 0.0}),
+        "5": pytest.approx({"iqm": 0.05, "ci_low": 0.05, "ci_high": 0.05}),
+        "10": pytest.approx({"iqm": 0.1, "ci_low": 0.1, "ci_high": 0.1}),
+        "15": ppo["deterministic"]["crash_rate"],  # the training wind: the deterministic evaluation itself
+        "20": pytest.approx({"iqm": 0.2, "ci_low": 0.2, "ci_high": 0.2}),
+    }
+    assert ppo["train_hours"] == 0.02
+    assert json.loads((tmp_path / "summary.json").read_text()) == document
+    markdown = (tmp_path / "summary.md").read_text()
+    assert markdown.startswith("**Partial results**") and markdown == capsys.readouterr().out
+    assert "| ppo | 2 | 0.30 [0.20, 0.40] | 0.20 [0.10, 0.30] | 0.50 [0.50, 0.50] | 35.0 [5.0, 65.0] | -100.0" in markdown
+    for figure in ("frontier.png", "wind_sweep.png"):
+        assert (tmp_path / figure).stat().st_size > 10_000
+
+
+def test_the_frontier_is_risk_evals_own_with_crashes_as_failures():
+    from sb3_rsreinforce.risk_eval import frontier_points
+
+    records = [record("ppo", None, 0, 40, 10), record("ppo", None, 1, 20, 30), record("rsppo", -0.01, 0, 10, 10)]
+    points = frontier_points(lunar_wind.frontier_results(records), 0.1, failure_info="crashed")
+    assert [(p["label"], p["seeds"]) for p in points] == [("ppo", 2), ("rsppo, beta=-0.01", 1)]
+    assert points[0]["failure_rate"]["iqm"] == pytest.approx(0.3) and points[1]["failure_rate"]["iqm"] == pytest.approx(0.1)
+    assert points[0]["mean"]["iqm"] == pytest.approx(35.0)
+    assert np.isclose(points[1]["cvar"]["iqm"], -100.0)
+
+
+def test_an_unfinished_evaluation_is_not_a_finished_run():
+    finished = record("ppo", None, 0, 40, 10)
+    short = finished | {"evaluations": {**finished["evaluations"], "wind5": evaluation(0, 0) | {"outcomes": "T" * 99}}}
+    assert LunarRun("ppo", None, 0).is_complete(finished) and not LunarRun("ppo", None, 0).is_complete(short)
+    missing = finished | {"evaluations": {k: v for k, v in finished["evaluations"].items() if k != "wind20"}}
+    assert not LunarRun("ppo", None, 0).is_complete(missing)
