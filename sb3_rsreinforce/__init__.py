@@ -1,5 +1,6 @@
 """Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN and RSSAC, for Stable-Baselines3."""
 
+from sb3_rsreinforce.common.vec_env import GymnasiumVecEnv, make_gymnasium_vec_env
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce
@@ -7,4 +8,15 @@ from sb3_rsreinforce.rssac import RSSAC
 
 __version__ = "0.2.0"
 
-__all__ = ["RSDQN", "RSPPO", "RSSAC", "CnnPolicy", "MlpPolicy", "MultiInputPolicy", "RSReinforce", "__version__"]
+__all__ = [
+    "RSDQN",
+    "RSPPO",
+    "RSSAC",
+    "CnnPolicy",
+    "GymnasiumVecEnv",
+    "MlpPolicy",
+    "MultiInputPolicy",
+    "RSReinforce",
+    "__version__",
+    "make_gymnasium_vec_env",
+]

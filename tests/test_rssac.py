@@ -117,14 +117,10 @@ def test_the_gaussian_choices_rewards_have_the_certainty_equivalent_of_the_formu
     )
 
 
-@pytest.mark.slow
-def test_rssac_learns_the_certainty_equivalent_optimal_action_of_a_gaussian_choice():
+def test_the_gaussian_choices_optimum_is_its_certainty_equivalents():
+    # RSSAC learning it (beta -2: -0.5), and SAC its mean's (1), through a vector env: tests/test_vec_env.py
     env = GaussianChoiceEnv(horizon=1)
-    assert env.optimal_action(-2.0) == -0.5 and env.optimal_action(0.0) == 1.0  # SAC's (the mean's) optimum is 1
-    model = RSSAC("MlpPolicy", env, beta=-2.0, gamma=1.0, learning_rate=1e-3, **{**SMALL, "policy_kwargs": {"net_arch": [32]}})
-    model.learn(1500)
-    action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
-    assert -0.75 <= float(action[0, 0]) <= -0.25
+    assert env.optimal_action(-2.0) == -0.5 and env.optimal_action(0.0) == 1.0 and env.optimal_action(-1.0) == 0.0
 
 
 @pytest.mark.parametrize(

@@ -129,7 +129,7 @@ def propose_betas(samples: np.ndarray, targets: tuple[float, ...] = BETA_TARGETS
     :param samples: the pilot's advantages, returns or TD errors, at least 2, finite, not all equal
     :param targets: the ``|beta| * scale`` of each proposal, each > 0
     :param risk: ``"averse"`` (beta < 0) or ``"seeking"`` (beta > 0)
-    :return: ``scale``, ``largest`` (max |x|), ``n_samples`` and ``proposals``: per target, ``target``, ``beta`` and
+    :return: ``scale``, ``largest`` (``max |x|``), ``n_samples`` and ``proposals``: per target, ``target``, ``beta`` and
         ``largest_exponent``
     :raises ValueError: for fewer than 2 samples, a non-finite one, a zero spread, a target <= 0 or another risk
     """

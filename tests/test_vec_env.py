@@ -1,0 +1,209 @@
+"""GymnasiumVecEnv: SB3's VecEnv semantics over gymnasium's vector envs, against DummyVecEnv and the single env."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+from sb3_rsreinforce import GymnasiumVecEnv, make_gymnasium_vec_env
+
+N_ENVS = 4
+LIMIT = 15  # a short time limit, so that truncations come between the terminations
+
+
+def dummy(n_envs=N_ENVS):
+    return DummyVecEnv([lambda: Monitor(gym.make("CartPole-v1", max_episode_steps=LIMIT)) for _ in range(n_envs)])
+
+
+def vectorised(mode, vectorization="sync"):
+    kwargs = {"vector_kwargs": {"autoreset_mode": mode}, "wrappers": [Monitor], "max_episode_steps": LIMIT}
+    return GymnasiumVecEnv(gym.make_vec("CartPole-v1", N_ENVS, vectorization, **kwargs))
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP], ids=["same_step", "next_step"])
+def test_a_sync_vector_env_steps_exactly_as_dummy_vec_env(mode):
+    ours, theirs = vectorised(mode), dummy()
+    ours.seed(3)
+    theirs.seed(3)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    rng = np.random.default_rng(0)
+    ends = truncations = 0
+    for _ in range(2000):
+        actions = rng.integers(0, 2, N_ENVS)
+        ours.step_async(actions)
+        theirs.step_async(actions)
+        (obs, rewards, dones, infos), (obs_d, rewards_d, dones_d, infos_d) = ours.step_wait(), theirs.step_wait()
+        np.testing.assert_array_equal(obs, obs_d)
+        np.testing.assert_array_equal(rewards, rewards_d)
+        np.testing.assert_array_equal(dones, dones_d)
+        assert rewards.dtype == rewards_d.dtype and dones.dtype == dones_d.dtype
+        for i in np.flatnonzero(dones):
+            np.testing.assert_array_equal(infos[i]["terminal_observation"], infos_d[i]["terminal_observation"])
+            assert infos[i]["TimeLimit.truncated"] == infos_d[i]["TimeLimit.truncated"]
+            episode, episode_d = infos[i]["episode"], infos_d[i]["episode"]
+            assert (episode["r"], episode["l"]) == (episode_d["r"], episode_d["l"])
+            truncations += infos[i]["TimeLimit.truncated"]
+        assert [("episode" in info) for info in infos] == [("episode" in info) for info in infos_d]
+        ends += dones.sum()
+    assert ends > 400 and 50 < truncations < ends - 50  # both kinds of episode end, many times
+
+
+def test_a_native_vector_env_follows_the_single_envs_dynamics_and_hides_its_reset_steps():
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv
+
+    env = make_gymnasium_vec_env("CartPole-v1", 16, "vector_entry_point", seed=0)
+    native = env.venv.vector_env.unwrapped
+    single = CartPoleEnv()
+    single.reset(seed=0)
+    env.reset()
+    rng, lengths, returns = np.random.default_rng(1), [], []
+    for _ in range(500):
+        states, actions = native.state.T.copy(), rng.integers(0, 2, 16)
+        obs, rewards, dones, infos = env.step(actions)
+        assert np.all(rewards == 1.0)  # a reset step (reward 0) never reaches SB3
+        for i in range(16):
+            single.state, single.steps_beyond_terminated = states[i].copy(), None
+            expected, _, terminated, _, _ = single.step(int(actions[i]))
+            seen = infos[i]["terminal_observation"] if dones[i] else obs[i]
+            np.testing.assert_allclose(seen, expected, rtol=0, atol=1e-6)
+            if dones[i]:
+                assert infos[i]["TimeLimit.truncated"] == (not terminated)
+                assert np.all(np.abs(obs[i]) <= 0.05)  # the new episode's first observation
+                lengths.append(infos[i]["episode"]["l"])
+                returns.append(infos[i]["episode"]["r"])
+    # a random policy's CartPole episodes: about 22 steps (DummyVecEnv over gym.make, the same measure: 22.4)
+    assert len(lengths) > 300 and 19 < np.mean(lengths) < 26 and min(lengths) >= 8
+    np.testing.assert_array_equal(lengths, returns)
+
+
+def test_bad_inputs_get_one_clear_line():
+    with pytest.raises(TypeError, match=r"GymnasiumVecEnv takes a gymnasium.vector.VectorEnv .* got TimeLimit"):
+        GymnasiumVecEnv(gym.make("CartPole-v1"))
+    disabled = gym.make_vec("CartPole-v1", 2, "sync", vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED})
+    with pytest.raises(ValueError, match="autoreset_mode DISABLED is not supported"):
+        GymnasiumVecEnv(disabled)
+    mismatched = gym.make_vec("CartPole-v1", 2, "sync")
+    mismatched.single_observation_space = gym.spaces.Box(-1.0, 1.0, (3,))
+    message = r"observation_space \(Box, shape \(2, 4\).* is not its single_observation_space \(Box, shape \(3,\)"
+    with pytest.raises(ValueError, match=message) as error:
+        GymnasiumVecEnv(mismatched)
+    assert "\n" not in str(error.value)
+    wrapped = gym.wrappers.vector.RecordEpisodeStatistics(gym.make_vec("CartPole-v1", 2, "sync"))
+    with pytest.raises(ValueError, match="NEXT_STEP vector env cannot be reset in part through vector wrappers"):
+        GymnasiumVecEnv(wrapped)
+
+
+def test_attributes_methods_and_wrappers_reach_the_sub_envs():
+    sync = vectorised(AutoresetMode.SAME_STEP)
+    assert sync.get_attr("spec", [1])[0].id == "CartPole-v1" and len(sync.get_attr("spec")) == N_ENVS
+    sync.set_attr("tag", 7, indices=[2])
+    assert [getattr(env, "tag", None) for env in sync.sub_envs] == [None, None, 7, None]
+    assert sync.env_method("get_wrapper_attr", "tag", indices=2) == [7]
+    assert sync.env_is_wrapped(Monitor) == [True] * N_ENVS
+    assert sync.env_is_wrapped(gym.wrappers.RecordVideo) == [False] * N_ENVS
+    native = GymnasiumVecEnv(gym.make_vec("CartPole-v1", 3, "vector_entry_point"))
+    assert native.get_attr("max_episode_steps") == [500, 500, 500] and native.env_is_wrapped(Monitor) == [False] * 3
+    with pytest.raises(NotImplementedError, match="CartPoleVectorEnv is one batched env, with no sub-envs"):
+        native.env_method("reset")
+    asynchronous = vectorised(AutoresetMode.SAME_STEP, "async")
+    try:
+        assert asynchronous.env_is_wrapped(Monitor) == [True] * N_ENVS
+        with pytest.raises(ValueError, match="an async vector env answers for all its envs at once"):
+            asynchronous.get_attr("spec", indices=[0])
+    finally:
+        asynchronous.close()
+
+
+def test_seeds_and_options_reach_every_sub_env():
+    a, b = vectorised(AutoresetMode.SAME_STEP), vectorised(AutoresetMode.SAME_STEP)
+    a.seed(5)
+    b.seed(5)
+    first = a.reset()
+    np.testing.assert_array_equal(first, b.reset())
+    assert len({tuple(row) for row in first}) == N_ENVS  # seeds 5, 6, 7, 8: four different starts
+    second = a.reset()
+    assert not np.array_equal(first, second)  # an unseeded reset draws on
+    np.testing.assert_array_equal(second, b.reset())
+    a.set_options({"low": -0.01, "high": 0.01})
+    assert np.all(np.abs(a.reset()) <= 0.01)
+    a.set_options([{"low": -0.01, "high": 0.01}, {}, {}, {}])
+    with pytest.raises(ValueError, match="a vector env takes one options dict for all its envs"):
+        a.reset()
+
+
+def test_vec_normalize_and_save_load_work_through_it(tmp_path):
+    from stable_baselines3 import PPO
+
+    env = VecNormalize(make_gymnasium_vec_env("CartPole-v1", 4, "vector_entry_point", seed=0))
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu").learn(256)
+    model.save(tmp_path / "model")
+    env.save(tmp_path / "stats.pkl")
+    loaded = PPO.load(tmp_path / "model", device="cpu")
+    stats = VecNormalize.load(tmp_path / "stats.pkl", make_gymnasium_vec_env("CartPole-v1", 4, "vector_entry_point"))
+    np.testing.assert_array_equal(stats.obs_rms.mean, env.obs_rms.mean)
+    observation = stats.reset()
+    actions = [m.predict(observation, deterministic=True)[0] for m in (loaded, model)]
+    np.testing.assert_array_equal(*actions)
+    assert isinstance(env.venv, VecMonitor) and env.num_envs == 4
+
+
+PPO_CARTPOLE = {"n_steps": 32, "batch_size": 256, "gae_lambda": 0.8, "gamma": 0.98, "n_epochs": 20, "learning_rate": 1e-3}
+"""rl_zoo3's tuned PPO settings for CartPole-v1 (constant learning rate and clip range)."""
+DQN_CARTPOLE = {
+    "learning_rate": 2.3e-3, "batch_size": 64, "learning_starts": 1000, "target_update_interval": 10, "train_freq": 256,
+    "gradient_steps": 64, "exploration_fraction": 0.16, "exploration_final_eps": 0.04, "policy_kwargs": {"net_arch": [64, 64]},
+}  # fmt: skip
+"""rl_zoo3's DQN settings for CartPole-v1, with half the gradient steps and a smaller network."""
+
+
+def learner(name):
+    from stable_baselines3 import A2C, DQN, PPO
+
+    from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+
+    return {
+        "ppo": (PPO, PPO_CARTPOLE, 16_000, 100),
+        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 16_000, 100),
+        "a2c": (A2C, {"learning_rate": 3e-3}, 25_000, 200),
+        "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000, 200),
+        "dqn": (DQN, DQN_CARTPOLE, 15_000, 80),
+        "rsdqn": (RSDQN, {**DQN_CARTPOLE, "beta": -0.01}, 15_000, 80),
+    }[name]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ppo", "rsppo", "a2c", "rsreinforce", "dqn", "rsdqn"])
+def test_every_discrete_action_algorithm_learns_cartpole_through_the_native_vector_env(name):
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    algorithm, kwargs, steps, threshold = learner(name)
+    n_envs = 4 if name in ("dqn", "rsdqn") else 8
+    env = make_gymnasium_vec_env("CartPole-v1", n_envs, "vector_entry_point", seed=0)
+    model = algorithm("MlpPolicy", env, seed=0, device="cpu", **kwargs).learn(steps)
+    test_env = make_gymnasium_vec_env("CartPole-v1", 4, "vector_entry_point", seed=100)
+    returns, _ = evaluate_policy(model, test_env, 20, deterministic=True, return_episode_rewards=True)
+    assert np.mean(returns) >= threshold  # a random policy: about 22
+    assert len(model.ep_info_buffer) == 100  # VecMonitor's episode statistics reach the algorithm
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "beta", "low", "high"), [("sac", None, 0.5, 1.0), ("rssac", -2.0, -0.8, -0.2)])
+def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name, beta, low, high):
+    from stable_baselines3 import SAC
+
+    from sb3_rsreinforce import RSSAC
+    from sb3_rsreinforce.envs import GaussianChoiceEnv
+
+    # A reward ~ N(a, (1 + a)^2): the mean's optimum is a = 1 (SAC), the certainty equivalent's -1 - 1/beta = -0.5
+    vector_env = gym.vector.SyncVectorEnv([lambda: GaussianChoiceEnv(horizon=1)] * 4, autoreset_mode=AutoresetMode.SAME_STEP)
+    kwargs = {"gamma": 1.0, "learning_rate": 1e-3, "batch_size": 64, "learning_starts": 100, "gradient_steps": 4}
+    kwargs |= {"policy_kwargs": {"net_arch": [32]}} | ({} if beta is None else {"beta": beta})
+    model = (RSSAC if beta is not None else SAC)(
+        "MlpPolicy", VecMonitor(GymnasiumVecEnv(vector_env)), seed=0, device="cpu", **kwargs
+    )
+    model.learn(1500)
+    action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
+    assert low <= float(action[0, 0]) <= high
+    assert GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) == (1.0 if beta is None else -0.5)
