@@ -8,11 +8,12 @@ One process, the same env (CartPole-v1), the same network (one hidden layer of 1
 the same step budget; repeats alternate the order of the contenders. The bare loop is the practical limit:
 ``env.step`` plus one policy forward and a sample per vec step, nothing else. For ``n_envs`` in {1, 8}
 (DummyVecEnv; ``--subproc`` adds SubprocVecEnv with 8, which does not help CartPole: its steps are cheaper than the
-inter-process round trip). Then memory: peak resident memory of one rollout and update of 2 episodes
+inter-process round trip; ``--vector`` adds GymnasiumVecEnv over CartPole's native vector env, and 64 envs, where the
+bare loop steps the native vector env itself). Then memory: peak resident memory of one rollout and update of 2 episodes
 of N steps, for several N, as bytes per stored step against the raw size of an observation plus an action.
 Prints one JSON object.
 
-    python benchmarks/throughput.py [--repeats 3] [--steps 10000] [--subproc] [--skip-memory] [--only sac rssac]
+    python benchmarks/throughput.py [--repeats 3] [--steps 10000] [--subproc] [--vector] [--skip-memory] [--only sac rssac]
 """
 
 import argparse
@@ -33,7 +34,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from torch import nn
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce, make_gymnasium_vec_env
 
 POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
 
@@ -50,6 +51,9 @@ RATIOS = (
 
 
 def make_env(n_envs: int, vec_env: str, env_id: str = "CartPole-v1"):
+    if vec_env == "gymnasium":  # the native vector env where gymnasium has one (CartPole), else its sync one
+        mode = "vector_entry_point" if gym.spec(env_id).vector_entry_point is not None else "sync"
+        return make_gymnasium_vec_env(env_id, n_envs, mode, seed=0)
     return make_vec_env(env_id, n_envs=n_envs, seed=0, vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)
 
 
@@ -71,7 +75,26 @@ def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
 
 
 def time_bare_loop(n_envs: int, vec_env: str, steps: int) -> float:
-    """env.step + one forward of the same policy network + a categorical sample, per vec step."""
+    """
+    env.step + one forward of the same policy network + a categorical sample, per vec step; for ``gymnasium``, the
+    native vector env's own ``step``, without GymnasiumVecEnv.
+    """
+    if vec_env == "gymnasium":
+        vector_env = gym.make_vec("CartPole-v1", n_envs, "vector_entry_point")
+        policy = ActorCriticPolicy(
+            vector_env.single_observation_space, vector_env.single_action_space, lambda _: 0.0, **POLICY_KWARGS
+        )
+        obs, _ = vector_env.reset(seed=0)
+        start, taken = time.perf_counter(), 0
+        with th.inference_mode():
+            while taken < steps:
+                logits = policy.action_net(policy.mlp_extractor.policy_net(th.as_tensor(obs)))
+                actions = th.distributions.Categorical(logits=logits, validate_args=False).sample().numpy()
+                obs, _, _, _, _ = vector_env.step(actions)
+                taken += n_envs
+        seconds = time.perf_counter() - start
+        vector_env.close()
+        return taken / seconds
     env = make_env(n_envs, vec_env)
     policy = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 0.0, **POLICY_KWARGS)
     obs = env.reset()
@@ -141,6 +164,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--steps", type=int, default=10_000, help="steps per timing with one env (x4 with 8 envs)")
     parser.add_argument("--subproc", action="store_true", help="also time SubprocVecEnv with 8 envs")
+    parser.add_argument(
+        "--vector", action="store_true", help="also time GymnasiumVecEnv over CartPole's native vector env, at 1, 8 and 64"
+    )
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument("--only", nargs="+", default=None, help="time these contenders alone (a pair, say)")
     args = parser.parse_args()
@@ -163,8 +189,10 @@ def main() -> None:
         contenders = {name: contenders[name] for name in args.only}
     report: dict[str, Any] = {"env": "CartPole-v1", "network": "16 ReLU", "torch_threads": 1, "repeats": args.repeats}
     settings = [(1, "dummy"), (8, "dummy"), *([(8, "subproc")] if args.subproc else [])]
+    if args.vector:
+        settings = [(1, "dummy"), (1, "gymnasium"), (8, "dummy"), (8, "gymnasium"), (64, "dummy"), (64, "gymnasium")]
     for n_envs, vec_env in settings:
-        steps = args.steps if n_envs == 1 else 4 * args.steps
+        steps = args.steps if n_envs == 1 else 4 * args.steps if n_envs <= 8 else 16 * args.steps
         samples: dict[str, list[float]] = {name: [] for name in contenders}
         for repeat in range(args.repeats):
             order = list(contenders) if repeat % 2 == 0 else list(reversed(contenders))

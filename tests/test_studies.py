@@ -22,6 +22,7 @@ from sb3_rsreinforce.experiments.studies import (
     risky_path,
     robustness,
     learning,
+    lunar_wind,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,6 +41,7 @@ COMMITTED = [
     (gaussian_choice, "rssac/gaussian_choice", ("summary.md", "summary.json")),
     (learning, "rssac/learning", ("summary.md",)),
     (beta_choice, "risk/beta_choice", ("summary.md", "summary.json")),
+    (lunar_wind, "risk/lunar_wind", ("summary.md", "summary.json")),
 ]
 
 
@@ -49,6 +51,7 @@ FIGURES = {
     robustness: ("plot_heatmaps",),
     gaussian_choice: ("plot",),
     learning: ("plot",),
+    lunar_wind: ("plot_wind_sweep",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
