@@ -207,3 +207,24 @@ def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name
     action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
     assert low <= float(action[0, 0]) <= high
     assert GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) == (1.0 if beta is None else -0.5)
+
+
+def test_vec_frame_stack_stacks_its_observations_and_terminal_observations():
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    env = VecFrameStack(make_gymnasium_vec_env("CartPole-v1", 4, "vector_entry_point", seed=0), n_stack=2)
+    first = env.reset()
+    assert first.shape == (4, 8) and np.all(first[:, :4] == 0)  # the stack starts from zeros
+    rng, checked = np.random.default_rng(0), 0
+    previous = first
+    for _ in range(100):
+        obs, _, dones, infos = env.step(rng.integers(0, 2, 4))
+        for i in range(4):
+            if dones[i]:  # the terminal stack is the last two frames; the new stack starts from zeros again
+                np.testing.assert_array_equal(infos[i]["terminal_observation"][:4], previous[i, 4:])
+                assert np.all(obs[i, :4] == 0) and np.all(np.abs(obs[i, 4:]) <= 0.05)
+                checked += 1
+            else:
+                np.testing.assert_array_equal(obs[i, :4], previous[i, 4:])
+        previous = obs
+    assert checked > 10
