@@ -14,6 +14,7 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo record-video --algo rsreinforce --env CartPole-v1 -f logs -n 1000
     rsreinforce-zoo risk-eval --algo rsreinforce ppo --env CartPole-v1 -f logs -n 100 --perturb length=0.5,2
     rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3 --pilot-steps 100000
+    rsreinforce-zoo train --algo rsppo --env CartPole-v1 -f logs --vec-env gymnasium   # gymnasium's vector env
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``
@@ -257,6 +258,38 @@ def _option_value(args: Sequence[str], *names: str) -> str | None:
     return None
 
 
+def _without_gymnasium_vec_env(args: list[str]) -> tuple[list[str], bool]:
+    """``args`` without ``--vec-env gymnasium`` (rl_zoo3's choices are dummy and subproc), and whether it was there."""
+    for index, arg in enumerate(args):
+        if arg == "--vec-env=gymnasium":
+            return args[:index] + args[index + 1 :], True
+        if arg == "--vec-env" and args[index + 1 : index + 2] == ["gymnasium"]:
+            return args[:index] + args[index + 2 :], True
+    return args, False
+
+
+@contextmanager
+def _default_vec_env(gymnasium_vec_env: bool) -> Iterator[None]:
+    """
+    With ``--vec-env gymnasium``, rl_zoo3's hook for the VecEnv class (``ExperimentManager.default_vec_env_cls``) is
+    :func:`~sb3_rsreinforce.common.vec_env.vec_env_from_env_fns` while training: gymnasium's native vector env where
+    the env has one and no wrapper of its own, its sync vector env otherwise.
+    """
+    if not gymnasium_vec_env:
+        yield
+        return
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_rsreinforce.common.vec_env import vec_env_from_env_fns
+
+    before = ExperimentManager.default_vec_env_cls
+    ExperimentManager.default_vec_env_cls = staticmethod(vec_env_from_env_fns)  # type: ignore[assignment]  # not a method
+    try:
+        yield
+    finally:
+        ExperimentManager.default_vec_env_cls = before
+
+
 BAD_INPUT = (ValueError, TypeError, FileNotFoundError, AssertionError)
 """What rl_zoo3's scripts raise on bad input (an unknown env, a bad hyperparameter in the YAML, a missing file)."""
 
@@ -386,9 +419,11 @@ def main(argv: Sequence[str] | None = None) -> None:
         ):
             prepare_storage(storage)
         register()
+        rest, gymnasium_vec_env = _without_gymnasium_vec_env(rest)
         sys.argv = [f"rsreinforce-zoo {command}", *rest]
         if command == "train":
-            importlib.import_module("rl_zoo3.train").train()
+            with _default_vec_env(gymnasium_vec_env):
+                importlib.import_module("rl_zoo3.train").train()
         elif command == "enjoy":
             importlib.import_module("rl_zoo3.enjoy").enjoy()
         else:

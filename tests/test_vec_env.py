@@ -228,3 +228,49 @@ def test_vec_frame_stack_stacks_its_observations_and_terminal_observations():
                 np.testing.assert_array_equal(obs[i, :4], previous[i, 4:])
         previous = obs
     assert checked > 10
+
+
+def test_make_vec_env_gets_the_native_vector_env_where_the_envs_are_plain_and_the_sync_one_otherwise(tmp_path):
+    from stable_baselines3.common.env_util import make_vec_env
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    from sb3_rsreinforce.common.vec_env import vec_env_from_env_fns
+
+    native = make_vec_env("CartPole-v1", 4, seed=0, monitor_dir=str(tmp_path), vec_env_cls=vec_env_from_env_fns)
+    assert isinstance(native, VecMonitor) and isinstance(native.venv.vector_env, CartPoleVectorEnv)
+    native.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        native.step(rng.integers(0, 2, 4))
+    native.close()
+    assert [path.name for path in tmp_path.iterdir()] == ["0.monitor.csv"]  # one VecMonitor file where 4 Monitors wrote
+    assert len((tmp_path / "0.monitor.csv").read_text().splitlines()) > 2 + 10  # header lines, then the episodes
+    clipped = make_vec_env(
+        "CartPole-v1",
+        2,
+        wrapper_class=gym.wrappers.ClipReward,
+        wrapper_kwargs={"max_reward": 0.5},
+        vec_env_cls=vec_env_from_env_fns,
+    )
+    assert isinstance(clipped, GymnasiumVecEnv) and clipped.env_is_wrapped(gym.wrappers.ClipReward) == [True, True]
+    clipped.reset()
+    assert np.all(clipped.step(np.array([0, 1]))[1] == 0.5)  # each env keeps its own wrapper
+    acrobot = make_vec_env("Acrobot-v1", 2, vec_env_cls=vec_env_from_env_fns)  # no native vector env in gymnasium
+    assert isinstance(acrobot, GymnasiumVecEnv) and acrobot.sub_envs is not None
+
+
+@pytest.mark.slow
+def test_the_zoo_trains_through_the_native_vector_env_with_vec_env_gymnasium(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    from sb3_rsreinforce import zoo
+
+    args = ["train", "--algo", "rsppo", "--env", "CartPole-v1", "-f", str(tmp_path), "--eval-freq", "-1"]
+    zoo.main([*args, "--n-timesteps", "2000", "--vec-env", "gymnasium"])
+    run = tmp_path / "rsppo" / "CartPole-v1_1"
+    assert (run / "CartPole-v1.zip").is_file()
+    assert sorted(path.name for path in run.glob("*.monitor.csv")) == ["0.monitor.csv"]  # the shipped entry's 8 envs: one file
+    assert ExperimentManager.default_vec_env_cls is None  # rl_zoo3's hook is left as it was
+    zoo.main([*args, "--n-timesteps", "512"])
+    assert len(list((tmp_path / "rsppo" / "CartPole-v1_2").glob("*.monitor.csv"))) == 8  # without it: DummyVecEnv's 8

@@ -258,3 +258,39 @@ def make_gymnasium_vec_env(
     if seed is not None:
         env.seed(seed)
     return VecMonitor(env, monitor_dir)
+
+
+MAKE_WRAPPERS = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)
+"""The wrappers ``gymnasium.make`` adds by itself (and their subclasses, rl_zoo3's ``PatchedTimeLimit``): a native
+vector env does what they do."""
+
+
+def vec_env_from_env_fns(env_fns: list[Callable[[], gym.Env]]) -> VecEnv:
+    """
+    A ``vec_env_cls`` for SB3's ``make_vec_env`` (and so for rl_zoo3: ``rsreinforce-zoo train --vec-env gymnasium``).
+    Where each env is a registered env with a vector entry point in a ``Monitor`` and nothing more (CartPole-v1 as
+    ``make_vec_env`` makes it), gymnasium's native vector env in a ``VecMonitor`` that writes the same file;
+    otherwise gymnasium's sync vector env of ``env_fns`` (``SAME_STEP``), each env keeping its own wrappers.
+
+    :param env_fns: one function per env, each returning the env (as ``make_vec_env`` passes them)
+    """
+    from stable_baselines3.common.monitor import Monitor
+
+    probe = env_fns[0]()
+    spec, inner = probe.spec, probe.env if isinstance(probe, Monitor) else None
+    only_make_wrappers = True
+    while isinstance(inner, gym.Wrapper):
+        only_make_wrappers &= isinstance(inner, MAKE_WRAPPERS)
+        inner = inner.env
+    native = inner is not None and spec is not None and spec.vector_entry_point is not None
+    if not (native and only_make_wrappers):
+        probe.close()
+        return GymnasiumVecEnv(SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP))
+    assert isinstance(probe, Monitor) and spec is not None
+    writer = probe.results_writer
+    filename = None if writer is None else writer.file_handler.name.removesuffix("." + Monitor.EXT)
+    info_keywords = probe.info_keywords
+    probe.close()
+    kwargs = {**spec.kwargs, **({} if spec.max_episode_steps is None else {"max_episode_steps": spec.max_episode_steps})}
+    vector_env = gym.make_vec(spec.id, len(env_fns), "vector_entry_point", **kwargs)
+    return VecMonitor(GymnasiumVecEnv(vector_env), filename, info_keywords)
