@@ -7,8 +7,8 @@ values of ``|beta| * scale`` (:func:`sb3_rsreinforce.common.risk.propose_betas`)
 
 The pilot is the member at ``beta = 0`` (PPO, DQN, REINFORCE exactly) with the shipped zoo entry's other settings,
 built the way ``rsreinforce-zoo train`` builds it, for ``--pilot-steps`` (default: a tenth of the entry's budget).
-What it measures: RSPPO's GAE advantages of the last rollout, RSReinforce's episode returns (the last 100
-episodes), RSDQN's TD errors ``y - Q(s, a)`` on its replay buffer.
+What it measures: RSPPO's GAE advantages of the last rollouts, RSReinforce's episode returns (the last 100
+episodes), RSDQN's and RSSAC's TD errors ``y - Q(s, a)`` on its replay buffer.
 """
 
 import argparse
@@ -25,13 +25,16 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3 import SAC
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_rsreinforce.common.risk import BETA_TARGETS, propose_betas
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
-QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error"}
+QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error", "rssac": "td_error"}
 """What beta multiplies in each member's exponential, as :func:`pilot_samples` names it."""
 PILOT_SAMPLES = 10_000
 """How many advantages or TD errors are kept: the last rollouts' (at least this many), or this many transitions of an
@@ -65,11 +68,20 @@ def check_risk_neutral(model: BaseAlgorithm) -> None:
         raise ValueError(f"the pilot must be risk-neutral (beta 0, its parent exactly), got beta={beta}")
 
 
+def replay_sample(model: OffPolicyAlgorithm) -> ReplayBufferSamples:
+    """``PILOT_SAMPLES`` transitions (or all) of an off-policy pilot's replay buffer; :raises ValueError: if it has < 2"""
+    buffer = model.replay_buffer
+    if buffer is None or buffer.size() < 2:
+        raise ValueError("the pilot's replay buffer holds fewer than 2 transitions: call learn first")
+    return buffer.sample(min(PILOT_SAMPLES, buffer.size()), env=model._vec_normalize_env)
+
+
 def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = None) -> tuple[str, np.ndarray]:
     """
     What beta multiplies, from a risk-neutral model after its pilot run (``learn``): the last 100 episode returns of
     RSReinforce (its Monitor's), the GAE advantages of PPO, A2C or RSPPO (those ``advantages`` kept, else the last
-    rollout's), or the TD errors of RSDQN on ``PILOT_SAMPLES`` transitions of its replay buffer.
+    rollout's), or the TD errors of RSDQN, or of SAC and RSSAC (both critics, SAC's soft target with one sampled next
+    action), on ``PILOT_SAMPLES`` transitions of its replay buffer.
 
     :param model: the pilot, at ``beta == 0`` (or an SB3 on-policy parent), after ``learn``
     :param advantages: the callback that was passed to the on-policy pilot's ``learn``
@@ -90,16 +102,25 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
             raise ValueError("the pilot has not collected a rollout yet: call learn first")
         return "advantage", model.rollout_buffer.advantages.reshape(-1).astype(np.float64)
     if isinstance(model, RSDQN):
-        buffer = model.replay_buffer
-        if buffer is None or buffer.size() < 2:
-            raise ValueError("the pilot's replay buffer holds fewer than 2 transitions: call learn first")
-        data = buffer.sample(min(PILOT_SAMPLES, buffer.size()), env=model._vec_normalize_env)
+        data = replay_sample(model)
         with th.no_grad():
             q_values = th.gather(model.q_net(data.observations), dim=1, index=data.actions.long())
             errors = model.td_targets(data) - q_values
         return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
+    if isinstance(model, SAC):
+        data = replay_sample(model)
+        with th.no_grad():  # SAC's soft target with one next action, against both critics (RSSAC's LinEx errors)
+            next_actions, next_log_prob = model.actor.action_log_prob(data.next_observations)
+            next_q = th.cat(model.critic_target(data.next_observations, next_actions), dim=1).min(dim=1, keepdim=True)[0]
+            ent_coef = th.exp(model.log_ent_coef) if model.log_ent_coef is not None else model.ent_coef_tensor
+            soft = next_q - ent_coef * next_log_prob.reshape(-1, 1)
+            targets = data.rewards + (1 - data.dones) * model.gamma * soft
+            errors = targets - th.cat(model.critic(data.observations, data.actions), dim=1)
+        return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
     kind = type(model).__name__
-    raise TypeError(f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO) or RSDQN, got {kind}")
+    raise TypeError(
+        f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC or RSSAC, got {kind}"
+    )
 
 
 def choose_beta(

@@ -4,9 +4,10 @@ import json
 
 import numpy as np
 import pytest
-from stable_baselines3 import PPO, SAC
+import torch as th
+from stable_baselines3 import PPO, SAC, TD3
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
 from sb3_rsreinforce.beta_choice import RolloutAdvantages, choose_beta, pilot_samples
 from sb3_rsreinforce.common.risk import propose_betas
 
@@ -63,11 +64,34 @@ def test_an_off_policy_pilot_measures_the_td_errors_on_its_replay_buffer():
     assert quantity == "td_error" and np.all(errors == 1.0) and errors.size == zero.replay_buffer.size() >= 50
 
 
+def test_a_sac_pilot_measures_both_critics_td_errors_against_sacs_soft_target(monkeypatch):
+    model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=50, buffer_size=1000, seed=0, device="cpu")
+    model.learn(100)
+    quantity, errors = pilot_samples(model)
+    assert quantity == "td_error" and errors.shape == (2 * model.replay_buffer.size(),)  # both critics
+    # by hand at one transition: the soft target with the actor's next action, less each critic's value
+    th.manual_seed(1)
+    data = model.replay_buffer.sample(1)
+    th.manual_seed(2)
+    with th.no_grad():
+        next_action, log_prob = model.actor.action_log_prob(data.next_observations)
+        q1, q2 = (float(q) for q in model.critic_target(data.next_observations, next_action))
+        soft = min(q1, q2) - float(th.exp(model.log_ent_coef)) * float(log_prob)
+        target = float(data.rewards) + (1 - float(data.dones)) * model.gamma * soft
+        expected = [target - float(q) for q in model.critic(data.observations, data.actions)]
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda n, env=None: data)
+    th.manual_seed(2)  # the same next action
+    np.testing.assert_allclose(pilot_samples(model)[1], expected, rtol=1e-6, atol=1e-6)
+    monkeypatch.undo()
+    rssac = choose_beta(RSSAC("MlpPolicy", "Pendulum-v1", beta=0.0, learning_starts=50, seed=0, device="cpu"), 100)
+    assert rssac["quantity"] == "td_error" and rssac["n_samples"] == 200 and rssac["proposals"][0]["beta"] < 0
+
+
 def test_a_pilot_must_be_risk_neutral_and_of_a_known_family():
     with pytest.raises(ValueError, match=r"risk-neutral \(beta 0.*got beta=-0.01"):
         choose_beta(RSPPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, beta=-0.01, device="cpu"), 64)
-    with pytest.raises(TypeError, match=r"pilot_samples takes RSReinforce, an on-policy actor-critic .* got SAC"):
-        choose_beta(SAC("MlpPolicy", "Pendulum-v1", learning_starts=10, device="cpu"), 20)
+    with pytest.raises(TypeError, match=r"pilot_samples takes RSReinforce, an on-policy actor-critic .* got TD3"):
+        choose_beta(TD3("MlpPolicy", "Pendulum-v1", learning_starts=10, device="cpu"), 20)
     with pytest.raises(ValueError, match="has not collected a rollout"):
         pilot_samples(PPO("MlpPolicy", "CartPole-v1", device="cpu"))
     with pytest.raises(ValueError, match="targets must be positive"):  # before any pilot step
@@ -102,5 +126,5 @@ def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
         zoo.main(["choose-beta", "--algo", "rsppo", "--env", "CartPole-v1", "--targets", "0"])
     assert exit_info.value.code == 2 and "--targets must be positive" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
-        zoo.main(["choose-beta", "--algo", "rssac", "--env", "Pendulum-v1"])
-    assert exit_info.value.code == 2 and "invalid choice: 'rssac'" in capsys.readouterr().err
+        zoo.main(["choose-beta", "--algo", "rsa2c", "--env", "Pendulum-v1"])
+    assert exit_info.value.code == 2 and "invalid choice: 'rsa2c'" in capsys.readouterr().err
