@@ -255,8 +255,10 @@ def test_make_vec_env_gets_the_native_vector_env_where_the_envs_are_plain_and_th
     assert isinstance(clipped, GymnasiumVecEnv) and clipped.env_is_wrapped(gym.wrappers.ClipReward) == [True, True]
     clipped.reset()
     assert np.all(clipped.step(np.array([0, 1]))[1] == 0.5)  # each env keeps its own wrapper
-    acrobot = make_vec_env("Acrobot-v1", 2, vec_env_cls=vec_env_from_env_fns)  # no native vector env in gymnasium
-    assert isinstance(acrobot, GymnasiumVecEnv) and acrobot.sub_envs is not None
+    mountain_car = make_vec_env("MountainCar-v0", 2, vec_env_cls=vec_env_from_env_fns)  # no native vector env at all
+    assert isinstance(mountain_car, GymnasiumVecEnv) and mountain_car.sub_envs is not None
+    acrobot = make_vec_env("Acrobot-v1", 2, vec_env_cls=vec_env_from_env_fns)  # gymnasium has none: ours
+    assert type(acrobot.venv.vector_env).__name__ == "AcrobotVectorEnv"
 
 
 @pytest.mark.slow
@@ -274,3 +276,47 @@ def test_the_zoo_trains_through_the_native_vector_env_with_vec_env_gymnasium(tmp
     assert ExperimentManager.default_vec_env_cls is None  # rl_zoo3's hook is left as it was
     zoo.main([*args, "--n-timesteps", "512"])
     assert len(list((tmp_path / "rsppo" / "CartPole-v1_2").glob("*.monitor.csv"))) == 8  # without it: DummyVecEnv's 8
+
+
+def test_our_batched_acrobot_is_gymnasiums_acrobot_step_for_step():
+    from sb3_rsreinforce.envs.acrobot_vector import AcrobotVectorEnv
+
+    batched, single = AcrobotVectorEnv(16), gym.make("Acrobot-v1").unwrapped
+    batched.reset(seed=0)
+    single.reset(seed=0)
+    rng, terminations, truncations = np.random.default_rng(0), 0, 0
+    for step in range(700):
+        if step == 350:  # perturbed physics too, set as on the single env
+            batched.LINK_LENGTH_1 = single.LINK_LENGTH_1 = 1.5
+            batched.LINK_MASS_2 = single.LINK_MASS_2 = 0.5
+        states = batched.state.copy()
+        swing = np.where(states[3] > 0, 2, 0)  # torque with the second joint's motion: it swings up and ends
+        actions = np.where(np.arange(16) < 8, swing, rng.integers(0, 3, 16))  # half swing, half random (time limit)
+        obs, rewards, terminated, truncated, infos = batched.step(actions)
+        for i in range(16):
+            single.state = states[:, i].copy()
+            expected, reward, single_terminated, _, _ = single.step(int(actions[i]))
+            done = terminated[i] or truncated[i]
+            np.testing.assert_allclose(infos["final_obs"][i] if done else obs[i], expected, rtol=0, atol=1e-6)
+            assert (reward, single_terminated) == (rewards[i], terminated[i])
+            if done:
+                assert np.all(np.abs(batched.state[:, i]) <= 0.1) and batched.steps[i] == 0  # a new episode
+        terminations, truncations = terminations + int(terminated.sum()), truncations + int(truncated.sum())
+    assert terminations > 20 and truncations >= 8  # both ends, the swings' and the time limit's
+    assert AcrobotVectorEnv(2, max_episode_steps=3).reset(seed=1) is not None
+
+
+def test_our_batched_acrobot_truncates_at_its_limit_and_serves_sb3_through_gymnasium_vec_env():
+    env = make_gymnasium_vec_env("Acrobot-v1", 8, "vector_entry_point", seed=0)
+    assert type(env.venv.vector_env).__name__ == "AcrobotVectorEnv" and env.venv.vector_env.max_episode_steps == 500
+    env.reset()
+    lengths = []
+    for _ in range(1100):  # a random policy rarely swings up: most episodes end at the 500-step limit
+        _, rewards, dones, infos = env.step(np.zeros(8, dtype=np.int64))  # torque -1 throughout
+        assert np.all((rewards == -1.0) | dones)
+        for info in (info for info, done in zip(infos, dones, strict=True) if done):
+            lengths.append(info["episode"]["l"])
+            assert info["TimeLimit.truncated"] == (info["episode"]["l"] == 500)
+    assert len(lengths) >= 8 and max(lengths) <= 500
+    with pytest.raises(ValueError, match="MountainCar-v0 has no native vector env"):
+        make_gymnasium_vec_env("MountainCar-v0", 2, "vector_entry_point")

@@ -240,24 +240,50 @@ def make_gymnasium_vec_env(
 
     :param env_id: a registered env id
     :param n_envs: how many envs
-    :param vectorization_mode: ``"sync"``, ``"async"`` or ``"vector_entry_point"`` (gymnasium's default, None: the
-        env's vector entry point where it has one, else sync)
+    :param vectorization_mode: ``"sync"``, ``"async"`` or ``"vector_entry_point"`` (a native vector env:
+        gymnasium's, or ours for Acrobot-v1); None: the native one where there is one, else sync
     :param seed: sub-env ``i`` gets ``seed + i`` at the first reset (a native vector env: its one generator, ``seed``)
     :param env_kwargs: keyword arguments of the env
     :param wrappers: per-env wrappers (sync and async only; gymnasium's ``make_vec(wrappers=...)``)
     :param autoreset_mode: of sync and async vector envs (a native one has its own)
     :param monitor_dir: where ``VecMonitor`` writes its ``monitor.csv`` (None: nowhere)
     """
-    if vectorization_mode is None:  # gymnasium's own choice, made here so that sync gets the autoreset mode asked for
-        vectorization_mode = "sync" if gym.spec(env_id).vector_entry_point is None else "vector_entry_point"
-    vector_kwargs = {"autoreset_mode": AutoresetMode(autoreset_mode)} if vectorization_mode in ("sync", "async") else {}
-    vector_env = gym.make_vec(
-        env_id, n_envs, vectorization_mode, vector_kwargs=vector_kwargs, wrappers=wrappers, **(env_kwargs or {})
-    )
+    native = None
+    if vectorization_mode in (None, "vector_entry_point"):
+        native = native_vector_env(env_id, n_envs, **(env_kwargs or {}))
+        if native is None and vectorization_mode is not None:
+            raise ValueError(f"make_gymnasium_vec_env: {env_id} has no native vector env (gymnasium's or ours); use sync")
+    if native is not None:
+        vector_env = native
+    else:
+        mode = vectorization_mode or "sync"
+        vector_kwargs = {"autoreset_mode": AutoresetMode(autoreset_mode)}
+        vector_env = gym.make_vec(env_id, n_envs, mode, vector_kwargs=vector_kwargs, wrappers=wrappers, **(env_kwargs or {}))
     env = GymnasiumVecEnv(vector_env)
     if seed is not None:
         env.seed(seed)
     return VecMonitor(env, monitor_dir)
+
+
+OUR_VECTOR_ENVS = {"Acrobot-v1": "sb3_rsreinforce.envs.acrobot_vector:AcrobotVectorEnv"}
+"""Native vector envs of ours, for registered envs that gymnasium has none for: its dynamics, batched."""
+
+
+def native_vector_env(env_id: str, n_envs: int, **kwargs: Any) -> VectorEnv | None:
+    """
+    The native vector env of ``env_id``: gymnasium's (its vector entry point) or ours (``OUR_VECTOR_ENVS``), with the
+    spec's time limit; None if there is neither.
+    """
+    import importlib
+
+    spec = gym.spec(env_id)
+    if spec.vector_entry_point is not None:
+        return gym.make_vec(env_id, n_envs, "vector_entry_point", **kwargs)
+    if spec.id not in OUR_VECTOR_ENVS:
+        return None
+    module, name = OUR_VECTOR_ENVS[spec.id].split(":")
+    limit = {} if spec.max_episode_steps is None else {"max_episode_steps": spec.max_episode_steps}
+    return getattr(importlib.import_module(module), name)(n_envs, **{**limit, **spec.kwargs, **kwargs})
 
 
 MAKE_WRAPPERS = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)
@@ -282,7 +308,7 @@ def vec_env_from_env_fns(env_fns: list[Callable[[], gym.Env]]) -> VecEnv:
     while isinstance(inner, gym.Wrapper):
         only_make_wrappers &= isinstance(inner, MAKE_WRAPPERS)
         inner = inner.env
-    native = inner is not None and spec is not None and spec.vector_entry_point is not None
+    native = inner is not None and spec is not None and (spec.vector_entry_point is not None or spec.id in OUR_VECTOR_ENVS)
     if not (native and only_make_wrappers):
         probe.close()
         return GymnasiumVecEnv(SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP))
@@ -292,5 +318,6 @@ def vec_env_from_env_fns(env_fns: list[Callable[[], gym.Env]]) -> VecEnv:
     info_keywords = probe.info_keywords
     probe.close()
     kwargs = {**spec.kwargs, **({} if spec.max_episode_steps is None else {"max_episode_steps": spec.max_episode_steps})}
-    vector_env = gym.make_vec(spec.id, len(env_fns), "vector_entry_point", **kwargs)
+    vector_env = native_vector_env(spec.id, len(env_fns), **kwargs)
+    assert vector_env is not None
     return VecMonitor(GymnasiumVecEnv(vector_env), filename, info_keywords)
