@@ -10,9 +10,11 @@ class StopAfterEpisodes(BaseCallback):
     SB3's ``StopTrainingOnMaxEpisodes`` stops at the step that ends the last episode, which, for an algorithm that
     learns from whole-episode batches, is before that batch's update. This callback lets the update happen and stops
     at the first step of the next rollout (that one step is taken, and counted in ``num_timesteps``, but not learned
-    from). With ``n_episodes`` dividing ``max_episodes`` and one env, training uses exactly ``max_episodes`` episodes.
+    from). With ``n_episodes`` dividing ``max_episodes``, training uses exactly ``max_episodes`` episodes: with several
+    envs RSReinforce's batch episodes are counted, not those an env runs while it waits for the others' to end.
 
-    :param max_episodes: number of episodes after which to stop (counted over all envs, from the callback's start)
+    :param max_episodes: number of episodes after which to stop (counted over all envs, from the callback's start; for
+        RSReinforce, the episodes of its batches)
     :param verbose: verbosity
     """
 
@@ -32,5 +34,7 @@ class StopAfterEpisodes(BaseCallback):
             if self.verbose:
                 print(f"Stopping training after {self.n_episodes} episodes")
             return False
-        self.n_episodes += int(self.locals["dones"].sum())
+        dones = self.locals["dones"]
+        recording = self.locals.get("recording")  # RSReinforce: which envs' episodes are in the batch
+        self.n_episodes += int(dones.sum() if recording is None else (dones & recording).sum())
         return True

@@ -66,11 +66,11 @@ ADAM_EPS = 1e-5
 """SB3's eps for Adam, the runner's default; the authors' code uses PyTorch's default, 1e-8."""
 
 
-GROUP_COLUMNS = ("env", "arm", "beta", "loss_normalization", "episodes_per_update", "adam_eps")
+GROUP_COLUMNS = ("env", "arm", "beta", "loss_normalization", "episodes_per_update", "adam_eps", "vec_env")
 """The run fields that tell the groups of runs apart (a group's runs differ only by seed)."""
 
 
-def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float]:
+def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float, str]:
     """A ``results.csv`` row's group (its :data:`GROUP_COLUMNS`, typed: the CSV holds strings)."""
     return (
         row["env"],
@@ -79,19 +79,33 @@ def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float]:
         row["loss_normalization"],
         int(row["episodes_per_update"]),
         float(row["adam_eps"]),
+        row["vec_env"],
     )
 
 
-def make_env(env: str) -> gym.Env:
+GYMNASIUM_IDS = {"CartPole": "CartPole-v1", "Acrobot": "Acrobot-v1"}
+"""The gymnasium env of each of the paper's envs (CartPole-v1 with CartPole-v0's 200-step limit)."""
+VEC_ENVS = ("dummy", "gymnasium")
+"""How a run collects its batch: one env, episode after episode (SB3's DummyVecEnv of one), or one native vector env
+of ``episodes_per_update`` envs, one episode each (:class:`~sb3_rsreinforce.GymnasiumVecEnv`)."""
+
+
+def make_env(env: str, vec_env: str = "dummy", n_envs: int = 1) -> Any:
     """
     The env of a run: ``CartPole`` is CartPole-v1 with the 200-step limit of the paper's CartPole-v0 (the same
-    dynamics, without gymnasium's deprecation warning for v0), ``Acrobot`` is Acrobot-v1.
+    dynamics, without gymnasium's deprecation warning for v0), ``Acrobot`` is Acrobot-v1. With ``vec_env="gymnasium"``
+    their native vector envs (gymnasium's CartPole, our batched Acrobot), ``n_envs`` of them.
 
     :param env: ``"CartPole"`` or ``"Acrobot"``
+    :param vec_env: one of ``VEC_ENVS``
+    :param n_envs: the vector env's size
     """
-    if env == "CartPole":
-        return gym.make("CartPole-v1", max_episode_steps=200)
-    return gym.make(ENVS[env])
+    limit: dict[str, Any] = {"max_episode_steps": 200} if env == "CartPole" else {}
+    if vec_env == "gymnasium":
+        from sb3_rsreinforce import make_gymnasium_vec_env
+
+        return make_gymnasium_vec_env(GYMNASIUM_IDS[env], n_envs, "vector_entry_point", env_kwargs=limit)
+    return gym.make(GYMNASIUM_IDS[env], **limit)
 
 
 @dataclass(frozen=True)
@@ -106,12 +120,14 @@ class RunSpec:
     episodes: int
     episodes_per_update: int = EPISODES_PER_UPDATE
     adam_eps: float = ADAM_EPS
+    vec_env: str = "dummy"
 
     @property
     def name(self) -> str:
         batch = "" if self.episodes_per_update == EPISODES_PER_UPDATE else f"__{self.episodes_per_update}ep"
         eps = "" if self.adam_eps == ADAM_EPS else f"__eps{self.adam_eps:g}"
-        return f"{self.arm}__beta{self.beta:+g}__{self.loss_normalization}{batch}{eps}__seed{self.seed}"
+        vec = "" if self.vec_env == "dummy" else f"__{self.vec_env}"
+        return f"{self.arm}__beta{self.beta:+g}__{self.loss_normalization}{batch}{eps}{vec}__seed{self.seed}"
 
     def path(self, out: Path) -> Path:
         return out / "runs" / self.env / f"{self.name}.json"
@@ -145,15 +161,20 @@ CSV_COLUMNS = (*GROUP_COLUMNS, "seed", "episode", "return", "length", "timesteps
 
 
 class EpisodeRecorder(BaseCallback):
-    """Keeps (return, length, timesteps) of every episode the Monitor reports, in order."""
+    """
+    Keeps (return, length, timesteps) of every episode of the batches that the Monitor reports, in order. With
+    several envs, an env whose batch episode has ended steps on until the others' end: those episodes are not in the
+    batch (RSReinforce's ``recording``), and they are left out.
+    """
 
     def __init__(self) -> None:
         super().__init__()
         self.episodes: list[tuple[float, int, int]] = []
 
     def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            if "episode" in info:
+        recording = self.locals.get("recording")
+        for index, info in enumerate(self.locals["infos"]):
+            if "episode" in info and (recording is None or recording[index]):
                 self.episodes.append((float(info["episode"]["r"]), int(info["episode"]["l"]), self.num_timesteps))
         return True
 
@@ -167,7 +188,7 @@ def train_run(spec: RunSpec) -> dict[str, Any]:
 
     th.set_num_threads(1)
     kwargs = arm_kwargs(spec)
-    model = RSReinforce(env=make_env(spec.env), seed=spec.seed, device="cpu", **kwargs)
+    model = RSReinforce(env=make_env(spec.env, spec.vec_env, spec.episodes_per_update), seed=spec.seed, device="cpu", **kwargs)
     recorder = EpisodeRecorder()
     start = time.perf_counter()
     model.learn(total_timesteps=10**9, callback=[recorder, StopAfterEpisodes(spec.episodes)])
@@ -199,6 +220,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--episodes-per-update", type=int, default=EPISODES_PER_UPDATE, help="the batch (1: Algorithm 1 as written)"
     )
     parser.add_argument("--adam-eps", type=float, default=ADAM_EPS, help="Adam's eps (the authors' code: 1e-8)")
+    parser.add_argument(
+        "--vec-env", choices=VEC_ENVS, default="dummy", help="gymnasium: a batch's episodes side by side, natively batched"
+    )
 
 
 def runs(args: argparse.Namespace) -> list[RunSpec]:
@@ -224,8 +248,9 @@ def runs(args: argparse.Namespace) -> list[RunSpec]:
                 for beta in betas:
                     for normalization in normalizations:
                         spec = RunSpec(
-                            env, arm, float(beta), normalization, seed, args.episodes, args.episodes_per_update, args.adam_eps
-                        )
+                            env, arm, float(beta), normalization, seed, args.episodes, args.episodes_per_update, args.adam_eps,
+                            args.vec_env,
+                        )  # fmt: skip
                         specs.append(spec)
     return specs
 
@@ -237,6 +262,7 @@ def group_label(
     loss_normalization: str,
     episodes_per_update: int = EPISODES_PER_UPDATE,
     adam_eps: float = ADAM_EPS,
+    vec_env: str = "dummy",
 ) -> str:
     """The summary's name of a group of runs, e.g. ``CartPole: rs (beta = -0.01, per-episode loss)``."""
     details = [f"beta = {beta:g}"]
@@ -250,6 +276,8 @@ def group_label(
         details.append(f"{episodes_per_update} episode{'s' if episodes_per_update != 1 else ''} per update")
     if adam_eps != ADAM_EPS:
         details.append(f"Adam eps {adam_eps:g}")
+    if vec_env != "dummy":
+        details.append(f"{vec_env}'s vector env")
     return f"{env}: {arm} ({', '.join(details)})"
 
 
@@ -303,6 +331,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "loss_normalization": key[3],
             "episodes_per_update": key[4],
             "adam_eps": key[5],
+            "vec_env": key[6],
             "seeds": len(per_seed),
             "episodes": budget[key],
             "mean": iqm_with_interval([m["mean"] for m in per_seed.values()]),
