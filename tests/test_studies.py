@@ -42,6 +42,7 @@ COMMITTED = [
     (learning, "rssac/learning", ("summary.md",)),
     (beta_choice, "risk/beta_choice", ("summary.md", "summary.json")),
     (lunar_wind, "risk/lunar_wind", ("summary.md", "summary.json")),
+    (paper, "performance/vector_reproduction", ("summary.md", "summary.json")),
 ]
 
 
