@@ -79,7 +79,7 @@ def test_a_native_vector_env_follows_the_single_envs_dynamics_and_hides_its_rese
 
 
 def test_bad_inputs_get_one_clear_line():
-    with pytest.raises(TypeError, match=r"GymnasiumVecEnv takes a gymnasium.vector.VectorEnv .* got TimeLimit"):
+    with pytest.raises(TypeError, match=r"GymnasiumVecEnv takes a gymnasium.vector.VectorEnv .* got (Patched)?TimeLimit"):
         GymnasiumVecEnv(gym.make("CartPole-v1"))
     disabled = gym.make_vec("CartPole-v1", 2, "sync", vector_kwargs={"autoreset_mode": AutoresetMode.DISABLED})
     with pytest.raises(ValueError, match="autoreset_mode DISABLED is not supported"):
