@@ -171,7 +171,7 @@ def test_bad_arguments_are_usage_errors(extra, message, capsys, tmp_path):
 def test_a_batch_can_run_side_by_side_in_a_native_vector_env_with_the_same_episodes_counted():
     from sb3_rsreinforce.callbacks import StopAfterEpisodes
 
-    spec = paper.RunSpec("CartPole", "rs", -0.01, "step", 0, 30, vec_env="gymnasium")
+    spec = paper.RunSpec("CartPole", "rs", -0.01, "step", 0, 20, vec_env="gymnasium")
     assert spec.name == "rs__beta-0.01__step__gymnasium__seed0"
     assert paper.group_label("CartPole", "rs", -0.01, "step", 10, 1e-5, "gymnasium") == (
         "CartPole: rs (beta = -0.01, gymnasium's vector env)"
@@ -179,7 +179,7 @@ def test_a_batch_can_run_side_by_side_in_a_native_vector_env_with_the_same_episo
     env = paper.make_env("CartPole", "gymnasium", 10)
     assert env.num_envs == 10 and env.venv.vector_env.max_episode_steps == 200  # CartPole-v0's limit
     record = paper.train_run(spec)
-    assert record["updates"] == 3 and len(record["returns"]) == 30  # 10 envs, one episode each, per update
+    assert record["updates"] == 2 and len(record["returns"]) == 20  # 10 envs, one episode each, per update
     assert all(length <= 200 for length in record["lengths"]) and record["returns"] == [float(n) for n in record["lengths"]]
     # The batch's episodes only: RSReinforce with 4 envs and 4 episodes per update stops after 2 updates at 8 episodes
     model = RSReinforce("MlpPolicy", paper.make_env("CartPole", "gymnasium", 4), n_episodes=4, seed=0, device="cpu")

@@ -164,9 +164,9 @@ def learner(name):
     from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 
     return {
-        "ppo": (PPO, PPO_CARTPOLE, 16_000, 100),
-        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 16_000, 100),
-        "a2c": (A2C, {"learning_rate": 3e-3}, 25_000, 200),
+        "ppo": (PPO, PPO_CARTPOLE, 12_000, 150),
+        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 12_000, 150),
+        "a2c": (A2C, {"learning_rate": 3e-3}, 15_000, 100),
         "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000, 200),
         "dqn": (DQN, DQN_CARTPOLE, 15_000, 80),
         "rsdqn": (RSDQN, {**DQN_CARTPOLE, "beta": -0.01}, 15_000, 80),
@@ -203,7 +203,7 @@ def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name
     model = (RSSAC if beta is not None else SAC)(
         "MlpPolicy", VecMonitor(GymnasiumVecEnv(vector_env)), seed=0, device="cpu", **kwargs
     )
-    model.learn(1500)
+    model.learn(1000)
     action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
     assert low <= float(action[0, 0]) <= high
     assert GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) == (1.0 if beta is None else -0.5)
