@@ -83,8 +83,8 @@ def test_a_sac_pilot_measures_both_critics_td_errors_against_sacs_soft_target(mo
     th.manual_seed(2)  # the same next action
     np.testing.assert_allclose(pilot_samples(model)[1], expected, rtol=1e-6, atol=1e-6)
     monkeypatch.undo()
-    rssac = choose_beta(RSSAC("MlpPolicy", "Pendulum-v1", beta=0.0, learning_starts=50, seed=0, device="cpu"), 100)
-    assert rssac["quantity"] == "td_error" and rssac["n_samples"] == 200 and rssac["proposals"][0]["beta"] < 0
+    with pytest.raises(ValueError, match="risk-neutral"):  # RSSAC is a SAC: its pilot runs at beta 0
+        choose_beta(RSSAC("MlpPolicy", "Pendulum-v1", beta=-0.1, device="cpu"), 100)
 
 
 def test_a_pilot_must_be_risk_neutral_and_of_a_known_family():

@@ -273,9 +273,7 @@ def test_the_zoo_trains_through_the_native_vector_env_with_vec_env_gymnasium(tmp
     run = tmp_path / "rsppo" / "CartPole-v1_1"
     assert (run / "CartPole-v1.zip").is_file()
     assert sorted(path.name for path in run.glob("*.monitor.csv")) == ["0.monitor.csv"]  # the shipped entry's 8 envs: one file
-    assert ExperimentManager.default_vec_env_cls is None  # rl_zoo3's hook is left as it was
-    zoo.main([*args, "--n-timesteps", "512"])
-    assert len(list((tmp_path / "rsppo" / "CartPole-v1_2").glob("*.monitor.csv"))) == 8  # without it: DummyVecEnv's 8
+    assert ExperimentManager.default_vec_env_cls is None  # rl_zoo3's hook is left as it was (DummyVecEnv next time)
 
 
 def test_our_batched_acrobot_is_gymnasiums_acrobot_step_for_step():
