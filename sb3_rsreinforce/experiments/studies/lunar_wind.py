@@ -260,21 +260,20 @@ def table(summary: dict[str, Any], partial: bool) -> str:
 
 def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The records as ``risk-eval``'s results (sampled actions, training wind), crashes as its info flags."""
-    return [
-        {
-            "model": LunarRun(**record["spec"]).name,
-            "algo": record["spec"]["algo"],
-            "beta": record["spec"]["beta"],
-            "perturbation": {},
-            "report": {
-                "returns": record["evaluations"]["sampled"]["returns"],
-                "mean": episode_measures(record["evaluations"]["sampled"])["mean"],
-                "cvar": {f"{CVAR_ALPHA:g}": episode_measures(record["evaluations"]["sampled"])["cvar"]},
-                "info_flags": [code == "C" for code in record["evaluations"]["sampled"]["outcomes"]],
-            },
+    results = []
+    for record in sorted(records, key=arm_order):
+        sampled = record["evaluations"]["sampled"]
+        measures = episode_measures(sampled)
+        report = {
+            "returns": sampled["returns"],
+            "mean": measures["mean"],
+            "cvar": {f"{CVAR_ALPHA:g}": measures["cvar"]},
+            "info_flags": [code == "C" for code in sampled["outcomes"]],
         }
-        for record in sorted(records, key=arm_order)
-    ]
+        spec = record["spec"]
+        run = {"model": LunarRun(**spec).name, "algo": spec["algo"], "beta": spec["beta"], "perturbation": {}}
+        results.append({**run, "report": report})
+    return results
 
 
 FAMILIES = {"ppo": ("ppo", "rsppo"), "dqn": ("dqn", "rsdqn")}
