@@ -238,7 +238,10 @@ def test_observation_spaces_the_policy_must_read(kind, policy):
     env = make_vec_env(CueEnv, n_envs=2, seed=0, env_kwargs={"kind": kind})
     # The paper's raw weights: every wrong answer is pushed down too. Centred weights (the default) give a wrong
     # answer (return 0) the weight 0, and the CNN settles on one action before it reads the cue (docs: Defaults).
-    model = RSReinforce(policy, env, beta=-1.0, n_episodes=10, seed=0, policy_kwargs=kwargs, baseline=None)
+    # The CNN at a learning rate of 1e-3: at the default 0.01 it read the cue in 2000 steps for only 2 of seeds 0-4 on
+    # an AVX2 CPU, and for all 5 at 1e-3.
+    rate = {"learning_rate": 1e-3} if kind == "image" else {}
+    model = RSReinforce(policy, env, beta=-1.0, n_episodes=10, seed=0, policy_kwargs=kwargs, baseline=None, **rate)
     model.learn(3000 if kind == "dict" else 2000)
     rewards = [info["r"] for info in model.ep_info_buffer]
     assert np.mean(rewards[-50:]) > 0.9
