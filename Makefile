@@ -1,11 +1,15 @@
 SHELL := /bin/bash
-.PHONY: pytest fast type lint format doc doc-screenshots sb3-tests ci
+.PHONY: pytest fast install-tests type lint format doc doc-screenshots sb3-tests ci
 
 pytest:
 	python -m pytest
 
 fast:
 	python -m pytest -m "not slow"
+
+# the wheel in fresh virtual environments (CI's own step, outside the full run's budget)
+install-tests:
+	python -m pytest -m install
 
 type:
 	mypy

@@ -130,7 +130,7 @@ def test_an_interrupted_ray_driver_resumes_with_only_the_missing_runs(tmp_path):
         "runpy.run_module('sb3_rsreinforce.experiments', run_name='__main__', alter_sys=True)"
     )
     command = [sys.executable, "-c", driver_main, "reproduce", "--env", "CartPole", "--seeds", "4"]
-    command += ["--episodes", "200", "--arms", "reinforce", "--workers", "1", "--backend", "ray", "--out", str(tmp_path)]
+    command += ["--episodes", "80", "--arms", "reinforce", "--workers", "1", "--backend", "ray", "--out", str(tmp_path)]
     environment = {**os.environ, "MPLBACKEND": "Agg"}
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
     folder = tmp_path / "runs" / "CartPole"

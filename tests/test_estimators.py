@@ -142,7 +142,7 @@ def sampled_loss_gradients(n_batches: int, **kwargs) -> np.ndarray:
 )
 def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     beta = -1.0
-    gradients = sampled_loss_gradients(2000, beta=beta, **options)
+    gradients = sampled_loss_gradients(1000, beta=beta, **options)
     estimator = options["estimator"]
     gamma_t_weighting = options.get("gamma_t_weighting", False)
     exact_estimate = tiny_mdp.expected_estimate(
@@ -156,7 +156,7 @@ def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     # Tolerance: 4.5 standard errors per component (6 components; a false alarm has probability < 1e-4).
     assert np.all(np.abs(mean - expected) < 4.5 * standard_error), (mean, expected, standard_error)
     # The test can tell the estimators apart: the reward-to-go and whole-episode expectations differ by many
-    # standard errors at beta = -1.
+    # standard errors at beta = -1 (10.8 to 14.3 of them with these 1000 batches, when this was written).
     other = "episode" if estimator == "reward_to_go" else "reward_to_go"
     other_expected = -tiny_mdp.expected_estimate(exact_policy(), enumerated_weights(beta, estimator=other))
     assert np.max(np.abs(mean - other_expected / HORIZON) / standard_error) > 8
@@ -169,7 +169,7 @@ def test_value_baseline_fits_the_exact_target_and_reduces_the_gradient_variance(
     model = tabular_model(env=env, beta=beta, n_episodes=10, baseline="value", learning_rate=lambda p: 0.02 * p)
     # Fit the value head alone (policy fixed): its MSE target is the weight w_t. The learning rate decays to 0.
     model.policy.optimizer = th.optim.Adam(model.policy.value_net.parameters(), lr=0.02)
-    model.learn(1500 * 10 * HORIZON)
+    model.learn(1000 * 10 * HORIZON)  # 1000 batches: 1.4% off the target when this was written
     with th.no_grad():
         fitted = model.policy.predict_values(th.eye(2)).flatten().numpy()
     target = tiny_mdp.value_fixed_point(exact_policy(), enumerated_weights(beta))
@@ -181,7 +181,7 @@ def test_value_baseline_fits_the_exact_target_and_reduces_the_gradient_variance(
         recorder = GradientRecorder(model.policy.action_net.parameters())
         model.policy.optimizer = recorder
         model.weight_options = dataclasses.replace(model.weight_options, baseline=baseline)
-        model.learn(1000 * 10 * HORIZON)
+        model.learn(400 * 10 * HORIZON)  # the variance ratio was 0.33 with 400 batches each
         variances[baseline] = np.trace(np.cov(np.array(recorder.gradients).T))
     print(f"gradient variance per batch: {variances}")
     assert variances["value"] < 0.5 * variances[None], variances

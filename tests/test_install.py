@@ -2,6 +2,9 @@
 The package as a user installs it: what ``import sb3_rsreinforce`` costs, what the wheel and the sdist hold, and a
 fresh virtual environment with only the README's first set-up command, where each optional feature either works or
 names, in one line, the extra that installs it.
+
+The last four build and install the package (about 100 CPU-seconds): they carry the ``install`` marker, which the
+default run leaves out, and CI runs them in a step of their own (``python -m pytest -m install``).
 """
 
 import importlib
@@ -83,6 +86,7 @@ def run_in(venv: Path, *command: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.slow
+@pytest.mark.install
 def test_wheel_and_sdist_ship_the_yamls_and_py_typed(fresh_install):
     _, dist = fresh_install
     wheel = set(zipfile.ZipFile(next(dist.glob("*.whl"))).namelist())
@@ -93,6 +97,7 @@ def test_wheel_and_sdist_ship_the_yamls_and_py_typed(fresh_install):
 
 
 @pytest.mark.slow
+@pytest.mark.install
 def test_fresh_install_imports_light_and_has_a_progress_bar(fresh_install, tmp_path):
     venv, _ = fresh_install
     code = f"{IMPORTED_MODULES}; from sb3_rsreinforce import RSReinforce; "  # one process: one import of torch
@@ -105,6 +110,7 @@ def test_fresh_install_imports_light_and_has_a_progress_bar(fresh_install, tmp_p
 
 
 @pytest.mark.slow
+@pytest.mark.install
 def test_fresh_install_names_the_missing_extras(fresh_install, tmp_path):
     venv, _ = fresh_install
     commands = {
@@ -121,6 +127,7 @@ def test_fresh_install_names_the_missing_extras(fresh_install, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.install
 def test_the_zoo_command_trains_from_the_installed_wheel(fresh_install, tmp_path):
     venv, dist = fresh_install
     wheel = next(dist.glob("*.whl"))

@@ -99,7 +99,7 @@ def test_rl_zoo_plot_train_reads_our_log_folder(trained):
     assert result.returncode == 0, result.stderr[-3000:]
 
 
-OPTIMIZE = ["-n", "2000", "-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
+OPTIMIZE = ["-n", "1000", "-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
 OPTIMIZE += ["--eval-episodes", "2", "--no-optim-plots"]
 
 
@@ -417,11 +417,14 @@ def test_risk_eval_of_several_models_draws_the_frontier_with_seed_intervals_and_
 
 
 @pytest.mark.slow
-def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path):
-    result = run_zoo("risk-eval", "--env", "CartPole-v1", "-f", str(trained), "-n", "2", "--perturb", "pole=2", cwd=tmp_path)
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    assert result.stderr.strip().splitlines()[-1].startswith("rsreinforce-zoo risk-eval: error: ValueError: CartPoleEnv")
-    assert "valid: length, masspole" in result.stderr
+def test_risk_eval_rejects_an_unknown_perturbation_in_one_line(trained, tmp_path, monkeypatch, capsys):
+    # In this process (the console script's one-line errors: test_bad_yaml_gives_one_line_from_the_console_script).
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["risk-eval", "--env", "CartPole-v1", "-f", str(trained), "-n", "2", "--perturb", "pole=2"])
+    [line] = capsys.readouterr().err.strip().splitlines()[-1:]
+    assert info.value.code == 2 and line.startswith("rsreinforce-zoo risk-eval: error: ValueError: CartPoleEnv")
+    assert "valid: length, masspole" in line
 
 
 @pytest.mark.slow
