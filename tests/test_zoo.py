@@ -58,45 +58,51 @@ def test_train_writes_the_model_and_its_config(trained):
 
 
 @pytest.mark.slow
-def test_enjoy_loads_and_runs_the_trained_agent(trained):
-    result = run_zoo(
-        "enjoy", "--algo", "rsreinforce", "--env", "CartPole-v1", "-f", str(trained), "--no-render", "-n", "300", cwd=trained
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert "Mean reward:" in result.stdout and "Episodes" in result.stdout
+def test_enjoy_loads_and_runs_the_trained_agent(trained, monkeypatch, capsys):
+    monkeypatch.chdir(trained)  # in this process: the console script itself runs in the tests above and below
+    zoo.main(["enjoy", "--algo", "rsreinforce", "--env", "CartPole-v1", "-f", str(trained), "--no-render", "-n", "300"])
+    out = capsys.readouterr().out
+    assert "Mean reward:" in out and "Episodes" in out
 
 
 @pytest.mark.slow
-def test_record_video_writes_an_mp4(trained):
-    args = ["--env", "CartPole-v1", "-f", str(trained), "-n", "100", "-o", str(trained / "video")]
-    result = run_zoo("record-video", *args, cwd=trained)
-    assert result.returncode == 0, result.stderr[-3000:]
+def test_record_video_writes_an_mp4(trained, monkeypatch):
+    monkeypatch.chdir(trained)  # in this process
+    zoo.main(["record-video", "--env", "CartPole-v1", "-f", str(trained), "-n", "100", "-o", str(trained / "video")])
     videos = list((trained / "video").glob("*rsreinforce-CartPole-v1*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
 @pytest.mark.slow
-def test_continue_training_from_the_saved_agent(trained):
+def test_continue_training_from_the_saved_agent(trained, monkeypatch, capsys):
     saved = trained / "rsreinforce" / "CartPole-v1_1" / "CartPole-v1.zip"
-    result = run_zoo(
-        "train", "--env", "CartPole-v1", "-n", "2000", "-f", str(trained), "--seed", "2", "-i", str(saved), cwd=trained
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert "Loading pretrained agent" in result.stdout
+    monkeypatch.chdir(trained)  # in this process
+    zoo.main(["train", "--env", "CartPole-v1", "-n", "2000", "-f", str(trained), "--seed", "2", "-i", str(saved)])
+    assert "Loading pretrained agent" in capsys.readouterr().out
     first, second = RSReinforce.load(saved), RSReinforce.load(trained / "rsreinforce" / "CartPole-v1_2" / "CartPole-v1.zip")
     assert second._n_updates > first._n_updates  # the update count carried on from the saved agent
 
 
 @pytest.mark.slow
-def test_rl_zoo_plot_train_reads_our_log_folder(trained):
-    result = subprocess.run(
-        [sys.executable, "-m", "rl_zoo3.plots.plot_train", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(trained)],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "MPLBACKEND": "Agg"},
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
+def test_rl_zoo_plot_train_reads_our_log_folder(trained, monkeypatch):
+    # rl_zoo3's plot_train (`rl_zoo3 plot_train`), in this process: it draws a smoothed curve per run folder that
+    # holds Monitor files, then calls plt.show(), caught here.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rl_zoo3.plots.plot_train import plot_train
+
+    shown = []
+    monkeypatch.setattr(plt, "show", lambda: shown.append(plt.gcf()))
+    monkeypatch.setattr(sys, "argv", ["plot_train", "-a", "rsreinforce", "-e", "CartPole-v1", "-f", str(trained), "-w", "10"])
+    plot_train()
+    [figure] = shown
+    lines = {line.get_label(): line.get_ydata() for line in figure.axes[0].get_lines()}
+    plt.close(figure)
+    assert "CartPole-v1_1" in lines  # our run folder, read through its 0.monitor.csv
+    returns = np.loadtxt(trained / "rsreinforce" / "CartPole-v1_1" / "0.monitor.csv", delimiter=",", skiprows=2, usecols=0)
+    assert returns.min() <= lines["CartPole-v1_1"].min() and lines["CartPole-v1_1"].max() <= returns.max()
 
 
 OPTIMIZE = ["-n", "1000", "-optimize", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1"]
