@@ -64,14 +64,14 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
 
 def test_learns_cartpole():
     # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
-    # seed and a third of the documented budget, on the session's one torch thread (tests/conftest.py: the thread
+    # seed and a fifth of the documented budget, on the session's one torch thread (tests/conftest.py: the thread
     # count changes float rounding, and a learning run amplifies it). With the centred default, seed 2 evaluated
-    # 337.3 when this was written (with 0.2.0's raw weights: 500.0). A random policy gets about 22. The full budget
-    # is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the defaults
-    # study (docs/guide/defaults.md) measures five seeds.
+    # 365.9 at 20k steps when this was written (seeds 0 and 1: 233.8 and 367.9). A random policy gets about 22. The
+    # full budget is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the
+    # defaults study (docs/guide/defaults.md) measures five seeds.
     model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")
-    model.learn(30_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
-    assert model.num_timesteps <= 35_000
+    model.learn(20_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
+    assert model.num_timesteps <= 25_000
     mean_return, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=1000), n_eval_episodes=20, deterministic=True)
     print(f"CartPole-v1 seed 2: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
     assert mean_return >= 195
