@@ -66,6 +66,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     failure.add_argument(
         "--failure-info", default=None, metavar="KEY", help="a failure is an episode ending with info[KEY] set"
     )
+    parser.add_argument("--n-envs", type=int, default=1, help="test envs stepped together")
+    parser.add_argument(
+        "--vec-env", choices=VEC_ENVS, default="dummy", help="gymnasium: its native vector env where the env has one"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("-o", "--output", type=Path, default=Path("risk_eval"), help="folder for the JSON and PNG")
     args = parser.parse_args(argv)
@@ -77,6 +81,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         setattr(args, name, values * n_models if len(values) == 1 else values)
     if args.n_episodes < 1:
         parser.error(f"-n must be >= 1, got {args.n_episodes}")
+    if args.n_envs < 1:
+        parser.error(f"--n-envs must be >= 1, got {args.n_envs}")
     if not 0 < args.frontier_alpha <= 1:
         parser.error(f"--frontier-alpha must be in (0, 1], got {args.frontier_alpha}")
     args.alphas = sorted({*args.alphas, args.frontier_alpha})
@@ -98,18 +104,37 @@ def resolve_exp_id(algo: str, env_id: str, folder: str, exp_id: int) -> int:
     return latest
 
 
+VEC_ENVS = ("dummy", "gymnasium")
+"""How the test envs are stepped: SB3's ``DummyVecEnv`` (rl_zoo3's choice), or gymnasium's vector env
+(:func:`~sb3_rsreinforce.common.vec_env.vec_env_from_env_fns`: the native one where the env has one)."""
+
+
 def load(
-    algo: str, env_id: str, folder: str, exp_id: int, perturbation: dict[str, Any], seed: int, n_envs: int = 1
+    algo: str,
+    env_id: str,
+    folder: str,
+    exp_id: int,
+    perturbation: dict[str, Any],
+    seed: int,
+    n_envs: int = 1,
+    vec_env: str = "dummy",
 ) -> tuple[Any, Any]:
     """
     The model and its test env, as rl_zoo3's ``enjoy`` builds them (with the perturbation as an env wrapper).
 
     :param n_envs: copies of the test env (a VecEnv of several evaluates the same episodes in fewer, batched steps)
+    :param vec_env: one of :data:`VEC_ENVS`; ``"gymnasium"`` steps CartPole-v1 and Acrobot-v1 in one batched
+        computation, perturbed physics included
+    :raises ValueError: for another ``vec_env``
     """
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {', '.join(VEC_ENVS)}, got {vec_env!r}")
     import yaml
     from rl_zoo3 import ALGOS, create_test_env, get_saved_hyperparams
     from stable_baselines3.common.vec_env import DummyVecEnv
     from rl_zoo3.utils import EnvironmentName, get_model_path
+
+    from sb3_rsreinforce.common.vec_env import vec_env_from_env_fns
 
     env_name = EnvironmentName(env_id)
     exp_id = resolve_exp_id(algo, env_id, folder, exp_id)  # rl_zoo3 would print "Loading latest..." on every call
@@ -124,6 +149,9 @@ def load(
         wrappers = hyperparams.get("env_wrapper") or []
         wrappers = wrappers if isinstance(wrappers, list) else [wrappers]
         hyperparams["env_wrapper"] = [*wrappers, {PERTURBATION_WRAPPER: perturbation}]
+    # In this process (small envs gain nothing from subprocesses). rl_zoo3 calls vec_env_cls(env_fns) as
+    # make_vec_env does, so a function that returns a VecEnv serves as well as a class.
+    vec_env_cls: Any = DummyVecEnv if vec_env == "dummy" else vec_env_from_env_fns
     env = create_test_env(
         env_name.gym_id,
         n_envs=n_envs,
@@ -133,7 +161,7 @@ def load(
         should_render=False,
         hyperparams=hyperparams,
         env_kwargs=env_kwargs,
-        vec_env_cls=DummyVecEnv,  # in this process: small envs gain nothing from subprocesses
+        vec_env_cls=vec_env_cls,
     )
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     model = ALGOS[algo].load(model_path, device="cpu", custom_objects=custom_objects)
@@ -290,12 +318,12 @@ def main(argv: Sequence[str]) -> None:
         exp_id = resolve_exp_id(algo, args.env, folder, given_id)
         print(f"{algo}: experiment {exp_id} of {os.path.join(folder, algo)}" + (" (the latest)" if given_id == 0 else ""))
         name = f"{algo} ({Path(folder).name}, exp {exp_id})" if len(set(args.folder)) > 1 else f"{algo} (exp {exp_id})"
-        model, env = load(algo, args.env, folder, exp_id, {}, args.seed)
+        model, env = load(algo, args.env, folder, exp_id, {}, args.seed, args.n_envs, args.vec_env)
         nominal = nominal or nominal_values(env, names)
         for setting in settings(args.perturb, nominal):
             if setting:
                 env.close()
-                model, env = load(algo, args.env, folder, exp_id, setting, args.seed)
+                model, env = load(algo, args.env, folder, exp_id, setting, args.seed, args.n_envs, args.vec_env)
             report: RiskReport = evaluate_risk(
                 model,
                 env,

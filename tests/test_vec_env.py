@@ -261,6 +261,32 @@ def test_make_vec_env_gets_the_native_vector_env_where_the_envs_are_plain_and_th
     assert type(acrobot.venv.vector_env).__name__ == "AcrobotVectorEnv"
 
 
+@pytest.mark.parametrize(("env_id", "parameters"), [("CartPole-v1", {"length": 1.5}), ("Acrobot-v1", {"LINK_MASS_1": 2.0})])
+def test_a_physics_perturbation_around_the_monitor_reaches_the_native_vector_env(env_id, parameters):
+    # As risk-eval's test envs are made: make_vec_env's wrapper_class (PhysicsPerturbation) around its Monitor.
+    from functools import partial
+
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rsreinforce.common.vec_env import vec_env_from_env_fns
+    from sb3_rsreinforce.envs.perturbation import PhysicsPerturbation, physics
+
+    wrapper = partial(PhysicsPerturbation, **parameters)
+    native = make_vec_env(env_id, 3, seed=0, wrapper_class=wrapper, vec_env_cls=vec_env_from_env_fns)
+    vector_env = native.venv.vector_env
+    assert type(vector_env).__name__ in ("CartPoleVectorEnv", "AcrobotVectorEnv")
+    assert physics(vector_env, *parameters) == parameters  # and the derived ones follow:
+    if env_id == "CartPole-v1":
+        assert vector_env.polemass_length == pytest.approx(0.1 * 1.5) and vector_env.total_mass == pytest.approx(1.1)
+    # From one state, a perturbed single env's step and the vector env's step agree.
+    single = PhysicsPerturbation(gym.make(env_id), **parameters).unwrapped
+    native.reset()
+    state = np.array(vector_env.state, dtype=np.float64)
+    single.state = state[:, 0].copy()
+    expected = single.step(1)[0]
+    assert np.allclose(native.step(np.array([1, 1, 1]))[0][0], expected, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_the_zoo_trains_through_the_native_vector_env_with_vec_env_gymnasium(tmp_path):
     pytest.importorskip("rl_zoo3")

@@ -348,6 +348,15 @@ def test_risk_eval_loads_rl_zoo3_models_with_their_vecnormalize_statistics(ppo_b
     assert isinstance(model, PPO) and isinstance(env, VecNormalize) and not env.training and not env.norm_reward
     np.testing.assert_array_equal(env.obs_rms.mean, saved.obs_rms.mean)
     assert env.get_attr("length") == [2.0] and env.get_attr("polemass_length") == [pytest.approx(0.2)]
+    # The same test env on gymnasium's native vector env: the statistics and the perturbed physics carry over.
+    _, vector = risk_eval.load(
+        "ppo", "CartPole-v1", str(ppo_by_rl_zoo3), 0, {"length": 2.0}, seed=0, n_envs=4, vec_env="gymnasium"
+    )
+    assert isinstance(vector, VecNormalize) and type(vector.unwrapped.vector_env).__name__ == "CartPoleVectorEnv"
+    np.testing.assert_array_equal(vector.obs_rms.mean, saved.obs_rms.mean)
+    assert vector.get_attr("length") == [2.0] * 4 and vector.get_attr("polemass_length") == [pytest.approx(0.2)] * 4
+    with pytest.raises(ValueError, match="vec_env must be one of dummy, gymnasium, got 'subproc'"):
+        risk_eval.load("ppo", "CartPole-v1", str(ppo_by_rl_zoo3), 0, {}, seed=0, vec_env="subproc")
 
 
 @pytest.fixture(scope="module")

@@ -293,17 +293,26 @@ vector env does what they do."""
 
 def vec_env_from_env_fns(env_fns: list[Callable[[], gym.Env]]) -> VecEnv:
     """
-    A ``vec_env_cls`` for SB3's ``make_vec_env`` (and so for rl_zoo3: ``rsreinforce-zoo train --vec-env gymnasium``).
-    Where each env is a registered env with a vector entry point in a ``Monitor`` and nothing more (CartPole-v1 as
-    ``make_vec_env`` makes it), gymnasium's native vector env in a ``VecMonitor`` that writes the same file;
+    A ``vec_env_cls`` for SB3's ``make_vec_env`` (and so for rl_zoo3: ``rsreinforce-zoo train --vec-env gymnasium``,
+    ``risk-eval --vec-env gymnasium``). Where each env is a registered env with a native vector env in a ``Monitor``
+    and nothing more (CartPole-v1 as ``make_vec_env`` makes it), perhaps with a
+    :class:`~sb3_rsreinforce.envs.perturbation.PhysicsPerturbation` around it (``wrapper_class``, ``risk-eval
+    --perturb``), the native vector env, with the same physics, in a ``VecMonitor`` that writes the same file;
     otherwise gymnasium's sync vector env of ``env_fns`` (``SAME_STEP``), each env keeping its own wrappers.
 
     :param env_fns: one function per env, each returning the env (as ``make_vec_env`` passes them)
     """
     from stable_baselines3.common.monitor import Monitor
 
+    from sb3_rsreinforce.envs.perturbation import PhysicsPerturbation, set_physics
+
     probe = env_fns[0]()
-    spec, inner = probe.spec, probe.env if isinstance(probe, Monitor) else None
+    physics: dict[str, Any] = {}
+    monitor: gym.Env = probe
+    while isinstance(monitor, PhysicsPerturbation):  # make_vec_env puts wrapper_class around its Monitor
+        physics = {**monitor.parameters, **physics}  # an outer perturbation was set last: its values hold
+        monitor = monitor.env
+    spec, inner = probe.spec, monitor.env if isinstance(monitor, Monitor) else None
     only_make_wrappers = True
     while isinstance(inner, gym.Wrapper):
         only_make_wrappers &= isinstance(inner, MAKE_WRAPPERS)
@@ -312,12 +321,14 @@ def vec_env_from_env_fns(env_fns: list[Callable[[], gym.Env]]) -> VecEnv:
     if not (native and only_make_wrappers):
         probe.close()
         return GymnasiumVecEnv(SyncVectorEnv(env_fns, autoreset_mode=AutoresetMode.SAME_STEP))
-    assert isinstance(probe, Monitor) and spec is not None
-    writer = probe.results_writer
+    assert isinstance(monitor, Monitor) and spec is not None
+    writer = monitor.results_writer
     filename = None if writer is None else writer.file_handler.name.removesuffix("." + Monitor.EXT)
-    info_keywords = probe.info_keywords
+    info_keywords = monitor.info_keywords
     probe.close()
     kwargs = {**spec.kwargs, **({} if spec.max_episode_steps is None else {"max_episode_steps": spec.max_episode_steps})}
     vector_env = native_vector_env(spec.id, len(env_fns), **kwargs)
     assert vector_env is not None
+    if physics:
+        set_physics(vector_env, **physics)
     return VecMonitor(GymnasiumVecEnv(vector_env), filename, info_keywords)

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.vector import VectorEnv
 
 # Per unwrapped env class: the parameters that can be set, their type, and how to recompute the derived ones.
 PARAMETERS: dict[str, dict[str, type]] = {
@@ -27,6 +28,9 @@ PARAMETERS: dict[str, dict[str, type]] = {
     "MountainCarEnv": {"force": float, "gravity": float},
     "PendulumEnv": {"g": float, "m": float, "l": float, "max_torque": float},
 }
+# The native vector envs (gymnasium's CartPole, our batched Acrobot) keep the single env's parameters, by name.
+PARAMETERS["CartPoleVectorEnv"] = PARAMETERS["CartPoleEnv"]
+PARAMETERS["AcrobotVectorEnv"] = PARAMETERS["AcrobotEnv"]
 
 
 def _cartpole_derived(env: Any) -> None:
@@ -34,7 +38,7 @@ def _cartpole_derived(env: Any) -> None:
     env.polemass_length = env.masspole * env.length
 
 
-DERIVED: dict[str, Callable[[Any], None]] = {"CartPoleEnv": _cartpole_derived}
+DERIVED: dict[str, Callable[[Any], None]] = {"CartPoleEnv": _cartpole_derived, "CartPoleVectorEnv": _cartpole_derived}
 
 
 def _checked(name: str, value: Any, kind: type) -> Any:
@@ -70,11 +74,11 @@ def physics(env: gym.Env, *names: str) -> dict[str, Any]:
     return {name: getattr(env.unwrapped, name) for name in names}
 
 
-def set_physics(env: gym.Env, **parameters: Any) -> dict[str, Any]:
+def set_physics(env: gym.Env | VectorEnv, **parameters: Any) -> dict[str, Any]:
     """
     Set physical parameters on ``env.unwrapped`` (and the ones derived from them).
 
-    :param env: a Gymnasium env, wrapped or not
+    :param env: a Gymnasium env, wrapped or not, or a native vector env (``CartPoleVectorEnv``, ``AcrobotVectorEnv``)
     :param parameters: names from :data:`PARAMETERS` for the env's class, and their values
     :return: the values read back from the unwrapped env
     :raises ValueError: a name the env does not have (the message lists the valid ones)

@@ -24,6 +24,9 @@ import numpy as np
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, write_summary
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
 
+VEC_ENVS = ("dummy", "gymnasium")
+"""``risk-eval``'s choices (:data:`sb3_rsreinforce.risk_eval.VEC_ENVS`; that module needs the zoo extra)."""
+
 HELP = "benchmark 2b: models trained on nominal physics, evaluated on perturbed physics"
 OUT = "runs/robustness"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
@@ -58,16 +61,20 @@ class RobustRun:
     beta: float
     seed: int
     timesteps: int
+    vec_env: str = "dummy"
+    """How the evaluation steps its ``EVAL_ENVS`` test envs: ``risk-eval``'s ``VEC_ENVS`` (the training is the zoo's)."""
 
     @property
     def name(self) -> str:
         beta = f"__beta{self.beta:+g}" if self.arm in BETA_ARMS else ""
-        return f"{self.arm}{beta}__seed{self.seed}"
+        vec = "" if self.vec_env == "dummy" else f"__{self.vec_env}"
+        return f"{self.arm}{beta}__seed{self.seed}{vec}"
 
     @property
     def label(self) -> str:
-        """The arm as the summary names it, e.g. ``rsreinforce (beta = -0.1)``."""
-        return f"{self.arm} (beta = {self.beta:g})" if self.arm in BETA_ARMS else self.arm
+        """The arm as the summary names it, e.g. ``rsreinforce (beta = -0.1)`` (``, gymnasium eval`` on the vector env)."""
+        arm = f"{self.arm} (beta = {self.beta:g})" if self.arm in BETA_ARMS else self.arm
+        return arm if self.vec_env == "dummy" else f"{arm}, {self.vec_env} eval"
 
     def path(self, out: Path) -> Path:
         return out / "runs" / self.env / f"{self.name}.json"
@@ -113,12 +120,13 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     for setting in settings(run.env):
         returns = zoo_evaluate(
             run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=False, seed=1000 + run.seed, setting=setting,
-            n_envs=EVAL_ENVS,
+            n_envs=EVAL_ENVS, vec_env=run.vec_env,
         )  # fmt: skip
         cells.append({"setting": setting, "returns": returns})
     deterministic = zoo_evaluate(
-        run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=True, seed=2000 + run.seed, n_envs=EVAL_ENVS
-    )
+        run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=True, seed=2000 + run.seed, n_envs=EVAL_ENVS,
+        vec_env=run.vec_env,
+    )  # fmt: skip
     return {
         "spec": asdict(run),
         "train_seconds": round(trained - start, 1),
@@ -138,10 +146,12 @@ def build_runs(
     seeds: int,
     timesteps: int | None = None,
     first_seed: int = 0,
+    vec_env: str = "dummy",
 ) -> list[RobustRun]:
     """
     Every run: per env, arm (``rsreinforce`` and ``rsppo`` once per beta), and seed; ``timesteps`` (default ``TIMESTEPS``). In
-    seed order (every arm's seed 0 first, per env), so that an interrupted sweep has runs of every arm.
+    seed order (every arm's seed 0 first, per env), so that an interrupted sweep has runs of every arm. ``vec_env``:
+    how every run's evaluation steps its test envs.
     """
     runs = []
     for env in envs:
@@ -149,7 +159,7 @@ def build_runs(
         for seed in range(first_seed, first_seed + seeds):
             for arm in arms:
                 for beta in betas if arm in BETA_ARMS else [0.0]:
-                    runs.append(RobustRun(env, arm, float(beta), seed, steps))
+                    runs.append(RobustRun(env, arm, float(beta), seed, steps, vec_env))
     return runs
 
 
@@ -160,11 +170,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--betas", nargs="+", type=float, default=list(BETAS), help="of the rsreinforce and rsppo arms")
     add_seed_arguments(parser, 10)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the env's budget)")
+    parser.add_argument(
+        "--vec-env", choices=VEC_ENVS, default="dummy", help="the evaluation's test envs: gymnasium's native vector env"
+    )
 
 
 def runs(args: argparse.Namespace) -> list[RobustRun]:
     """:return: :func:`build_runs` of the arguments"""
-    return build_runs(args.env, args.arms, args.betas, args.seeds, args.timesteps, args.first_seed)
+    return build_runs(args.env, args.arms, args.betas, args.seeds, args.timesteps, args.first_seed, args.vec_env)
 
 
 def run_metrics(record: dict[str, Any]) -> dict[str, Any]:
