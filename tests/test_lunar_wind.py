@@ -87,3 +87,30 @@ def test_an_unfinished_evaluation_is_not_a_finished_run():
     assert LunarRun("ppo", None, 0).is_complete(finished) and not LunarRun("ppo", None, 0).is_complete(short)
     missing = finished | {"evaluations": {k: v for k, v in finished["evaluations"].items() if k != "wind20"}}
     assert not LunarRun("ppo", None, 0).is_complete(missing)
+
+
+def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
+    error = "the LinEx gradient's norm is 2.9841e+29 (beta=-0.081): its square overflows float32. Use a smaller |beta|."
+    stderr = "Traceback (most recent call last):\n  ...\n" + lunar_wind.DIVERGED + error + "\n"
+    assert lunar_wind.diverged(stderr) == error and lunar_wind.diverged("ValueError: something else\n") is None
+    failed = [
+        {"spec": LunarRun("rsdqn", -0.081, seed).__dict__ | {}, "timesteps": 100, "train_seconds": 18.0,
+         "diverged": {"error": error, "steps_before": 8000 + seed}}
+        for seed in (0, 1)
+    ]  # fmt: skip
+    assert all(LunarRun("rsdqn", -0.081, 0).is_complete(r) for r in failed)
+    document = lunar_wind.write_outputs([record("dqn", None, 0, 40, 10), *failed], tmp_path)
+    arm = document["arms"]["rsdqn_beta-0.081"]
+    assert arm["seeds"] == 2 and arm["diverged"] == 2 and "mean" not in arm and arm["train_hours"] == 0.01
+    assert arm["steps_before_divergence"] == [8000, 8001] and document["arms"]["dqn"]["diverged"] == 0
+    markdown = capsys.readouterr().out
+    assert "| rsdqn_beta-0.081 | 2 (2 diverged) | diverged in training |" in markdown
+    assert "- rsdqn_beta-0.081: 2 of 2 seeds, after [8000, 8001] steps" in markdown
+    assert (tmp_path / "frontier.png").is_file() and (tmp_path / "wind_sweep.png").is_file()  # the evaluated arms
+
+
+def test_the_monitor_files_count_the_steps_before_a_divergence(tmp_path):
+    run = tmp_path / "rsdqn" / "LunarLander-v3_1"
+    run.mkdir(parents=True)
+    (run / "0.monitor.csv").write_text('#{"t_start": 0, "env_id": "LunarLander-v3"}\nr,l,t\n-100.5,70,0.1\n-20.0,130,0.3\n')
+    assert lunar_wind.monitored_steps(tmp_path) == 200

@@ -34,7 +34,7 @@ def zoo_train(
     :param conf_file: a YAML file of hyperparameters (``--conf-file``); None: the shipped one
     :param env_kwargs: ``--env-kwargs`` entries, e.g. ``["enable_wind:True"]`` (the saved ``args.yml`` keeps them, and
         :func:`zoo_evaluate` builds its test env with them)
-    :raises subprocess.CalledProcessError: if training fails
+    :raises subprocess.CalledProcessError: if training fails (its ``stderr`` holds what the training printed)
     """
     command = [
         sys.executable, "-m", "sb3_rsreinforce.zoo", "train", "--algo", algo, "--env", env, "--seed", str(seed),
@@ -49,7 +49,10 @@ def zoo_train(
     if env_kwargs:
         command += ["--env-kwargs", *env_kwargs]
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
-    subprocess.run(command, check=True, env=environment, stdout=subprocess.DEVNULL)
+    result = subprocess.run(command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if result.returncode != 0:
+        sys.stderr.write(result.stderr)  # what the training printed, as it would have without the pipe
+        raise subprocess.CalledProcessError(result.returncode, command, stderr=result.stderr)
 
 
 def zoo_evaluate(
@@ -62,6 +65,7 @@ def zoo_evaluate(
     seed: int,
     setting: dict[str, float] | None = None,
     n_envs: int = 1,
+    vec_env: str = "dummy",
 ) -> list[float]:
     """
     The returns of the model that :func:`zoo_train` left in ``folder`` (its experiment 0, the last one).
@@ -74,15 +78,16 @@ def zoo_evaluate(
     :param seed: the test envs' seed
     :param setting: the env's physics, ``{parameter: value}`` (``{}``: nominal)
     :param n_envs: test envs stepped together
+    :param vec_env: how: ``"dummy"`` (SB3's DummyVecEnv) or ``"gymnasium"`` (the native vector env where there is one)
     """
     from sb3_rsreinforce.common.evaluation import evaluate_risk
     from sb3_rsreinforce.risk_eval import load
     from sb3_rsreinforce.zoo import register
 
     register()  # rl_zoo3's ALGOS learns ours (the loader looks the algo up there)
-    model, vec_env = load(algo, env, str(folder), 0, setting or {}, seed=seed, n_envs=n_envs)
+    model, test_env = load(algo, env, str(folder), 0, setting or {}, seed=seed, n_envs=n_envs, vec_env=vec_env)
     try:
-        report = evaluate_risk(model, vec_env, episodes, deterministic=deterministic, betas=(), seed=seed)
+        report = evaluate_risk(model, test_env, episodes, deterministic=deterministic, betas=(), seed=seed)
     finally:
-        vec_env.close()
+        test_env.close()
     return list(report.returns)

@@ -23,6 +23,7 @@ and ``wind_sweep.png``.
 """
 
 import argparse
+import subprocess
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -92,7 +93,18 @@ class LunarRun:
         params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"])
         folder = out / "zoo" / self.name
         start = time.perf_counter()
-        zoo_train(self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
+        try:
+            zoo_train(self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
+        except subprocess.CalledProcessError as error:
+            message = diverged(error.stderr)
+            if message is None:
+                raise
+            return {  # an outcome of the arm, not a failure of the sweep: a rerun would diverge the same way
+                "spec": asdict(self),
+                "timesteps": steps,
+                "train_seconds": round(time.perf_counter() - start, 1),
+                "diverged": {"error": message, "steps_before": monitored_steps(folder)},
+            }
         trained = time.perf_counter()
         evaluations = {
             "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
@@ -110,12 +122,31 @@ class LunarRun:
         }
 
     def is_complete(self, record: dict[str, Any]) -> bool:
+        if "diverged" in record:
+            return True
         expected = 2 + sum(wind != TRAINING_WIND for wind in WIND_SWEEP)
         evaluations = record.get("evaluations", {})
         return len(evaluations) == expected and all(len(e["outcomes"]) == EVAL_EPISODES for e in evaluations.values())
 
 
 RUN = LunarRun
+
+DIVERGED = "sb3_rsreinforce.common.maths.ExponentialWeightError: "
+"""How a member's training ends when its exponential weights overflow (the guard's error, last on stderr)."""
+
+
+def diverged(stderr: str | None) -> str | None:
+    """:return: the guard's message, if the training stopped on it (the last line of ``stderr``); else None"""
+    lines = (stderr or "").strip().splitlines()
+    return lines[-1].removeprefix(DIVERGED) if lines and lines[-1].startswith(DIVERGED) else None
+
+
+def monitored_steps(folder: Path) -> int:
+    """The steps of the episodes that the zoo's Monitor files in ``folder`` recorded (finished episodes only)."""
+    import pandas as pd
+
+    files = sorted(folder.rglob("*.monitor.csv"))
+    return int(sum(pd.read_csv(path, skiprows=1)["l"].sum() for path in files))
 
 
 def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power: float | None = None) -> dict[str, Any]:
@@ -198,9 +229,16 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for record in sorted(records, key=arm_order):
         arms.setdefault(LunarRun(**record["spec"]).arm, []).append(record)
     summary: dict[str, Any] = {}
-    for arm, rows in arms.items():
-        spec = rows[0]["spec"]
-        entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "seeds": len(rows)}
+    for arm, all_rows in arms.items():
+        spec = all_rows[0]["spec"]
+        rows = [row for row in all_rows if "diverged" not in row]
+        entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "seeds": len(all_rows)}
+        entry["diverged"] = len(all_rows) - len(rows)
+        entry["train_hours"] = round(sum(row["train_seconds"] for row in all_rows) / 3600, 2)
+        if not rows:  # every seed's training diverged: nothing to evaluate
+            entry["steps_before_divergence"] = [row["diverged"]["steps_before"] for row in all_rows]
+            summary[arm] = entry
+            continue
         for mode in ("sampled", "deterministic"):
             per_seed = [episode_measures(row["evaluations"][mode]) for row in rows]
             measures = {name: iqm_with_interval([m[name] for m in per_seed]) for name in MEASURES}
@@ -219,7 +257,6 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             )
             for wind in WIND_SWEEP
         }
-        entry["train_hours"] = round(sum(row["train_seconds"] for row in rows) / 3600, 2)
         summary[arm] = entry
     return summary
 
@@ -242,9 +279,13 @@ def table(summary: dict[str, Any], partial: bool) -> str:
     for mode in ("sampled", "deterministic"):
         lines += [f"{mode.capitalize()} actions:", "", header, "| --- | --- | --- | --- | --- | --- | --- |"]
         for arm, entry in summary.items():
-            measures = entry if mode == "sampled" else entry["deterministic"]
-            cells = [interval_text(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
-            lines.append(f"| {arm} | {entry['seeds']} | " + " | ".join(cells) + " |")
+            seeds = f"{entry['seeds']}" + (f" ({entry['diverged']} diverged)" if entry["diverged"] else "")
+            if "mean" not in entry:
+                cells = ["diverged in training"] * len(MEASURES)
+            else:
+                measures = entry if mode == "sampled" else entry["deterministic"]
+                cells = [interval_text(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
+            lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
     winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
     lines += [
@@ -254,7 +295,20 @@ def table(summary: dict[str, Any], partial: bool) -> str:
         "| --- | " + " | ".join("---" for _ in WIND_SWEEP) + " |",
     ]
     for arm, entry in summary.items():
-        lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry["wind_sweep"].values()) + " |")
+        if "wind_sweep" in entry:
+            lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry["wind_sweep"].values()) + " |")
+    diverged = {arm: entry for arm, entry in summary.items() if entry["diverged"]}
+    if diverged:
+        lines += [
+            "",
+            "Diverged in training (the exponential-weight guard stopped it; steps of the finished episodes before):",
+            "",
+        ]
+        for arm, entry in diverged.items():
+            steps = entry.get("steps_before_divergence")
+            lines.append(
+                f"- {arm}: {entry['diverged']} of {entry['seeds']} seeds" + (f", after {steps} steps" if steps else "")
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -262,6 +316,8 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The records as ``risk-eval``'s results (sampled actions, training wind), crashes as its info flags."""
     results = []
     for record in sorted(records, key=arm_order):
+        if "diverged" in record:
+            continue
         sampled = record["evaluations"]["sampled"]
         measures = episode_measures(sampled)
         report = {
@@ -292,7 +348,7 @@ def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
     figure = Figure(figsize=(5.6 * len(families), 4.8), layout="constrained")
     axes = figure.subplots(1, len(families), squeeze=False, sharey=True)[0]
     for axis, (parent, algos) in zip(axes, families, strict=True):
-        arms = [(arm, entry) for arm, entry in summary.items() if entry["algo"] in algos]
+        arms = [(arm, entry) for arm, entry in summary.items() if entry["algo"] in algos and "wind_sweep" in entry]
         members = [arm for arm, entry in arms if entry["algo"] != parent]
         for arm, entry in arms:
             cells = [entry["wind_sweep"][f"{wind:g}"] for wind in WIND_SWEEP]
@@ -321,7 +377,7 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
     partial = len(set(seeds)) > 1 or (bool(seeds) and seeds[0] < 10)
     document = {"env": ENV, "env_kwargs": list(ENV_KWARGS), "partial": partial, "arms": summary}
     write_summary(out, table(summary, partial), document, echo=True)
-    if records:
+    if any("diverged" not in record for record in records):
         points = frontier_points(frontier_results(records), CVAR_ALPHA, failure_info="crashed")
         plot_frontier(points, CVAR_ALPHA, "crashed (sampled actions)", out / "frontier.png")
         plot_wind_sweep(summary, out / "wind_sweep.png")
