@@ -15,6 +15,11 @@ run risky-path --seeds 10 --out "$out/risky_path"
 run robustness --env CartPole-v1 --seeds 10 --out "$out/robustness"
 run robustness --env CartPole-v1 Acrobot-v1 --seeds 10 --out "$out/robustness"
 
+# 2b's evaluation on gymnasium's native vector env (all 30 episodes of a cell at once), beside SB3's DummyVecEnv of
+# 10: rl_zoo3's PPO on CartPole-v1, 5 seeds each (about 4 minutes each on 1 core; docs/guide/performance.md).
+run robustness --env CartPole-v1 --arms ppo --seeds 5 --out docs/results/performance/vector_robustness
+run robustness --env CartPole-v1 --arms ppo --seeds 5 --vec-env gymnasium --out docs/results/performance/vector_robustness
+
 # 2c. Algorithm 1 as written: one episode per update, the authors' Adam eps (1e-8), and SB3's (1e-5) beside it
 # (CartPole: 32 and 17 minutes; Acrobot: 68 minutes, beside other jobs).
 run reproduce --env CartPole --seeds 20 --episodes 2000 --episodes-per-update 1 --adam-eps 1e-8 \

@@ -43,6 +43,7 @@ COMMITTED = [
     (beta_choice, "risk/beta_choice", ("summary.md", "summary.json")),
     (lunar_wind, "risk/lunar_wind", ("summary.md", "summary.json")),
     (paper, "performance/vector_reproduction", ("summary.md", "summary.json")),
+    (robustness, "performance/vector_robustness", ("summary.md", "summary.json")),
 ]
 
 

@@ -48,7 +48,8 @@ BETA_ARMS = ("rsreinforce", "rsppo")
 """The arms run once per beta."""
 EVAL_EPISODES = 30
 EVAL_ENVS = 10
-"""Test envs stepped together (SB3's evaluate_policy takes EVAL_EPISODES / EVAL_ENVS episodes from each)."""
+"""Test envs stepped together (SB3's evaluate_policy takes EVAL_EPISODES / EVAL_ENVS episodes from each); on the
+native vector env (``--vec-env gymnasium``), ``EVAL_EPISODES`` of them: a cell's episodes all at once."""
 CVAR_ALPHA = 0.1
 
 
@@ -113,6 +114,7 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     :return: the run's record: ``"spec"``, the seconds spent, every cell's returns and the deterministic nominal ones
     """
     folder = logs / run.env / run.name
+    n_envs = EVAL_ENVS if run.vec_env == "dummy" else EVAL_EPISODES
     start = time.perf_counter()
     zoo_train(run.zoo_algo(), run.env, run.seed, folder, run.timesteps, run.zoo_hyperparams())
     trained = time.perf_counter()
@@ -120,11 +122,11 @@ def train_and_evaluate(run: RobustRun, logs: Path) -> dict[str, Any]:
     for setting in settings(run.env):
         returns = zoo_evaluate(
             run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=False, seed=1000 + run.seed, setting=setting,
-            n_envs=EVAL_ENVS, vec_env=run.vec_env,
+            n_envs=n_envs, vec_env=run.vec_env,
         )  # fmt: skip
         cells.append({"setting": setting, "returns": returns})
     deterministic = zoo_evaluate(
-        run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=True, seed=2000 + run.seed, n_envs=EVAL_ENVS,
+        run.zoo_algo(), run.env, folder, EVAL_EPISODES, deterministic=True, seed=2000 + run.seed, n_envs=n_envs,
         vec_env=run.vec_env,
     )  # fmt: skip
     return {
