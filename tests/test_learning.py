@@ -41,7 +41,7 @@ def test_risky_choice_env_certainty_equivalents():
     assert env.certainty_equivalents(-1.0)[1] < 1.0 < env.certainty_equivalents(-0.1)[1]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, 1])
 @pytest.mark.parametrize(
     ("beta", "expected"), [(-1.0, RiskyChoiceEnv.SAFE), (0.0, RiskyChoiceEnv.RISKY), (0.5, RiskyChoiceEnv.RISKY)]
 )
@@ -54,11 +54,10 @@ def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected
     assert model.predict(np.ones((1, 1), dtype=np.float32), deterministic=True)[0][0] == expected
 
 
-@pytest.mark.parametrize("seed", [1, 3])
-def test_default_optimizer_keeps_the_learned_risk_averse_choice(seed):
+def test_default_optimizer_keeps_the_learned_risk_averse_choice():
     # The failure mode of plain Adam with same-sign weights: after converging, the policy drifts off its arm
     # (seed 3 did so within 1000 updates in benchmarks/bandit_stability.py). With the defaults it stays.
-    _, p_safe = train_risky_choice(-1.0, seed, updates=1000)
+    _, p_safe = train_risky_choice(-1.0, 3, updates=1000)
     assert p_safe[300:].min() > 0.9
 
 

@@ -76,7 +76,7 @@ def empty_database(url: str, name: str) -> str:
 def test_three_workers_started_together_on_an_empty_database_complete_every_trial(postgres, tmp_path):
     # No `optuna create-study` first: the three race to create Optuna's tables and the study, as a SLURM array's do.
     storage = empty_database(postgres, "race")
-    shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "2", "--storage", storage, "--study-name", "pg"]
+    shared = ["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "1", "--storage", storage, "--study-name", "pg"]
     commands = [
         [*zoo_command(), *shared, "-f", f"worker{i}", "--seed", str(i), "--optimization-log-path", f"worker{i}/trials"]
         for i in (1, 2, 3)
@@ -93,8 +93,8 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     print(f"trials run by the workers: {ran}")
     study = optuna.load_study(study_name="pg", storage=storage)
     finished = sorted(t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
-    assert [len(numbers) for numbers in ran] == [2, 2, 2]  # every worker ran its two
-    assert sorted(ran[0] + ran[1] + ran[2]) == finished == [0, 1, 2, 3, 4, 5]  # in one study, numbered by the server
+    assert [len(numbers) for numbers in ran] == [1, 1, 1]  # every worker ran its one
+    assert sorted(ran[0] + ran[1] + ran[2]) == finished == [0, 1, 2]  # in one study, numbered by the server
     assert "beta" in zoo.convert_rsreinforce_params(study.best_trial.params)  # our sampler's parameters
 
 

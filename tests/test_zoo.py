@@ -327,11 +327,15 @@ def test_python_dash_m_entry_point(tmp_path):
 @pytest.fixture(scope="module")
 def ppo_by_rl_zoo3(tmp_path_factory) -> Path:
     """A PPO model trained by plain rl_zoo3 (not our command), with VecNormalize statistics."""
+    from rl_zoo3.train import train
+
     folder = tmp_path_factory.mktemp("ppo")
-    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "1000", "-f", str(folder)]
-    command += ["--seed", "0", "--eval-freq", "-1", "-params", "normalize:True", "n_envs:2"]
-    result = subprocess.run(command, capture_output=True, text=True, cwd=folder, timeout=300)
-    assert result.returncode == 0, result.stderr[-3000:]
+    argv = ["rl_zoo3.train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "1000", "-f", str(folder)]
+    argv += ["--seed", "0", "--eval-freq", "-1", "-params", "normalize:True", "n_envs:2"]
+    with pytest.MonkeyPatch.context() as patch:  # rl_zoo3's own train() in this process, as `python -m rl_zoo3.train`
+        patch.setattr(sys, "argv", argv)
+        patch.chdir(folder)
+        train()
     return folder
 
 
@@ -369,12 +373,13 @@ def rsppo_trained(tmp_path_factory) -> Path:
 
 
 @pytest.mark.slow
-def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_trained, tmp_path):
+def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_trained, tmp_path, monkeypatch, capsys):
     algos = ("rsreinforce", "ppo", "rsppo")
     args = ["--algo", *algos, "-f", str(trained), str(ppo_by_rl_zoo3), str(rsppo_trained), "--env", "CartPole-v1"]
     args += ["-n", "5", "--perturb", "length=0.25,0.5,2", "-o", str(tmp_path / "out")]  # nominal: 0.5 (half the pole)
-    result = run_zoo("risk-eval", *args, cwd=tmp_path)
-    assert result.returncode == 0, result.stderr[-3000:]
+    monkeypatch.chdir(tmp_path)  # in this process (the console script: the one-line error tests)
+    zoo.main(["risk-eval", *args])
+    out = capsys.readouterr().out
     report = json.loads((tmp_path / "out" / "risk_eval.json").read_text())
     rows = {(row["model"].split(" ")[0], row["setting"]): row for row in report["results"]}
     # length=0.5 is the env's own: the nominal setting, evaluated once
@@ -388,7 +393,7 @@ def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_
     }
     for row in report["results"]:
         assert row["exp_id"] == latest[row["algo"]] and row["model"].endswith(f"exp {latest[row['algo']]})")
-    assert [line for line in result.stdout.splitlines() if "experiment" in line.lower()] == [
+    assert [line for line in out.splitlines() if "experiment" in line.lower()] == [
         f"{algo}: experiment {latest[algo]} of {folder}/{algo} (the latest)" for algo, folder in folders.items()
     ]
     assert all(row["report"]["n_episodes"] == 5 for row in rows.values())
@@ -396,7 +401,7 @@ def test_risk_eval_compares_models_on_one_figure(trained, ppo_by_rl_zoo3, rsppo_
     assert set(rows["rsppo", "nominal"]["report"]["certainty_equivalent"]) == {"-0.02"}
     assert rows["ppo", "length=2"]["perturbation"] == {"length": 2.0}
     nominal = rows["rsreinforce", "nominal"]["report"]
-    assert f"| {nominal['mean']:.1f} |" in result.stdout  # the printed table holds the JSON's numbers
+    assert f"| {nominal['mean']:.1f} |" in out  # the printed table holds the JSON's numbers
     assert (tmp_path / "out" / "risk_eval.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
