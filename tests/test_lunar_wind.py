@@ -110,7 +110,10 @@ def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
 
 
 def test_the_monitor_files_count_the_steps_before_a_divergence(tmp_path):
-    run = tmp_path / "rsdqn" / "LunarLander-v3_1"
-    run.mkdir(parents=True)
-    (run / "0.monitor.csv").write_text('#{"t_start": 0, "env_id": "LunarLander-v3"}\nr,l,t\n-100.5,70,0.1\n-20.0,130,0.3\n')
+    assert lunar_wind.monitored_steps(tmp_path) == 0
+    for experiment, lengths in ((1, (70, 130)), (2, (60, 140, 25)), (10, (70, 130))):  # 10 is the latest, not 2
+        run = tmp_path / "rsdqn" / f"LunarLander-v3_{experiment}"
+        run.mkdir(parents=True)
+        rows = "".join(f"-100.5,{length},0.1\n" for length in lengths)
+        (run / "0.monitor.csv").write_text('#{"t_start": 0, "env_id": "LunarLander-v3"}\nr,l,t\n' + rows)
     assert lunar_wind.monitored_steps(tmp_path) == 200

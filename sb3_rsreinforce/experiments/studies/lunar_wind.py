@@ -142,11 +142,17 @@ def diverged(stderr: str | None) -> str | None:
 
 
 def monitored_steps(folder: Path) -> int:
-    """The steps of the episodes that the zoo's Monitor files in ``folder`` recorded (finished episodes only)."""
+    """
+    The steps of the finished episodes that the Monitor files of the zoo's latest experiment in ``folder`` recorded
+    (a resumed sweep trains a run again in the same folder, as its next experiment).
+    """
     import pandas as pd
 
-    files = sorted(folder.rglob("*.monitor.csv"))
-    return int(sum(pd.read_csv(path, skiprows=1)["l"].sum() for path in files))
+    experiments = [path for path in folder.glob(f"*/{ENV}_*") if path.is_dir()]
+    if not experiments:
+        return 0
+    latest = max(experiments, key=lambda path: int(path.name.rsplit("_", 1)[1]))
+    return int(sum(pd.read_csv(path, skiprows=1)["l"].sum() for path in sorted(latest.glob("*.monitor.csv"))))
 
 
 def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power: float | None = None) -> dict[str, Any]:
