@@ -10,6 +10,7 @@ from sb3_rsreinforce.experiments import cli
 from sb3_rsreinforce.experiments.studies import risky_path
 
 
+@pytest.mark.slow  # a sweep with its figures, about 5 CPU-seconds
 def test_a_tiny_sweep_writes_its_outputs_and_resumes(tmp_path, capsys):
     runs = risky_path.build_runs(["raw", "centred"], [0.0, -0.3], seeds=2)
     assert [(run.arm, run.beta) for run in runs[::2]] == [("raw", 0.0), ("raw", -0.3), ("centred", -0.3)]  # centred = raw at 0

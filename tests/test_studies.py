@@ -139,6 +139,7 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     assert {run.episodes_per_update for run in paper.runs(one)} == {1}
 
 
+@pytest.mark.slow  # about 15 CPU-seconds for all the committed studies: the full run's, not the inner loop's
 @pytest.mark.parametrize(("study", "folder", "files"), COMMITTED, ids=[folder for _, folder, _ in COMMITTED])
 def test_committed_records_read_back_and_reproduce_the_committed_summaries(study, folder, files, tmp_path, monkeypatch):
     for figure in FIGURES.get(study, ()):  # the summaries are what is compared; drawing is tested with each study

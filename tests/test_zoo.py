@@ -136,13 +136,13 @@ def test_two_workers_share_one_journal_file_study(tmp_path):
     # Each worker stops after its own 2 trials: 4 finished trials means both ran theirs in the shared study.
     assert len(finished) == 4
 
-    # A trial's hyperparameters can then be trained from the study (rl_zoo3's --trial-id, through our converter).
+    # A trial's hyperparameters can then be trained from the study (rl_zoo3's --trial-id, through our converter), in
+    # this process.
     trial = study.trials[1]
-    result = run_zoo(
-        "train", "--env", "CartPole-v1", "-n", "500", "-f", str(tmp_path / "best"), "--storage", str(storage),
-        "--study-name", "s", "--trial-id", "1", cwd=tmp_path,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr[-3000:]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(tmp_path)
+        zoo.main(["train", "--env", "CartPole-v1", "-n", "500", "-f", str(tmp_path / "best"), "--storage", str(storage),
+                  "--study-name", "s", "--trial-id", "1"])  # fmt: skip
     model = RSReinforce.load(next((tmp_path / "best" / "rsreinforce").glob("CartPole-v1_*/CartPole-v1.zip")))
     assert model.beta == zoo.convert_rsreinforce_params(trial.params)["beta"]
 
