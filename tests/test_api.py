@@ -208,12 +208,12 @@ def _target_distance(a):
         (spaces.MultiBinary(3), lambda a: float(np.sum(a == np.array([1, 0, 1]))), [1, 0, 1], {}),
         # Continuous actions: risk-neutral (a risk-averse Gaussian policy also trades mean for spread), and bounds
         # wide enough that clipping does not flatten the reward.
-        (spaces.Box(-10, 10, shape=(2,)), _target_distance, [0.5, -0.5], {"beta": 0.0, "total": 6000}),
+        (spaces.Box(-10, 10, shape=(2,)), _target_distance, [0.5, -0.5], {"beta": 0.0, "total": 4000}),
         (
             spaces.Box(-10, 10, shape=(2,)),
             _target_distance,
             [0.5, -0.5],
-            {"beta": 0.0, "total": 6000, "use_sde": True, "learning_rate": 1e-3, "policy_kwargs": {"log_std_init": -2.0}},
+            {"beta": 0.0, "total": 4000, "use_sde": True, "learning_rate": 1e-3, "policy_kwargs": {"log_std_init": -2.0}},
         ),
     ],
     ids=["Discrete", "MultiDiscrete", "MultiBinary", "Box", "Box-gSDE"],

@@ -1,7 +1,7 @@
 """The docs' numbers come from the commands they name, and their links lead somewhere."""
 
 import re
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
@@ -37,9 +37,9 @@ def test_readme_stays_short_and_keeps_its_setup_block():
 
 
 @pytest.mark.slow
-def test_estimator_tables_are_what_the_benchmark_prints():
-    output = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "estimators.py")], capture_output=True, text=True, check=True
-    ).stdout.strip()
+def test_estimator_tables_are_what_the_benchmark_prints(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["estimators.py"])  # the benchmark's own main, in this process
+    runpy.run_path(str(ROOT / "benchmarks" / "estimators.py"), run_name="__main__")
+    output = capsys.readouterr().out.strip()
     assert sum(line.startswith("| --- |") for line in output.splitlines()) == 3
     assert output in (ROOT / "docs" / "guide" / "estimators.md").read_text()

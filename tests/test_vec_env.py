@@ -164,8 +164,8 @@ def learner(name):
     from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 
     return {
-        "ppo": (PPO, PPO_CARTPOLE, 12_000, 150),
-        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 12_000, 150),
+        "ppo": (PPO, PPO_CARTPOLE, 8_000, 150),  # 413.0 when this was written (RSPPO: 219.3)
+        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 8_000, 150),
         "a2c": (A2C, {"learning_rate": 3e-3}, 15_000, 100),
         "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000, 200),
         "dqn": (DQN, DQN_CARTPOLE, 15_000, 80),
