@@ -139,6 +139,7 @@ def test_the_critic_loss_is_twice_linex_and_mse_at_beta_zero(beta):
         critic_loss(th.tensor([1000.0]), 0.1)
 
 
+@pytest.mark.slow  # a learning test (about 1.5 CPU-seconds each)
 @pytest.mark.parametrize(("beta", "prefers_risk"), [(-1.0, False), (0.0, True), (0.5, True)])
 def test_the_learned_choice_follows_the_sign_of_beta(beta, prefers_risk):
     """RiskyChoiceEnv: the gamble has the higher mean (1.2 against 1.0) and, at beta = -1, the lower certainty
