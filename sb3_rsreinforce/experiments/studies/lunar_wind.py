@@ -362,7 +362,9 @@ def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
             style = "--"
             if entry["algo"] != parent:
                 color, style = colormaps["viridis"](0.8 - 0.6 * members.index(arm) / max(1, len(members) - 1)), "-"
-            seeds = f"{entry['seeds']} seed{'s' if entry['seeds'] > 1 else ''}"
+            evaluated = entry["seeds"] - entry["diverged"]
+            seeds = f"{evaluated} seed{'s' if evaluated > 1 else ''}"
+            seeds += f", {entry['diverged']} more diverged" if entry["diverged"] else ""
             axis.plot(WIND_SWEEP, [c["iqm"] for c in cells], style, marker="o", color=color, label=f"{arm} ({seeds})")
             axis.fill_between(WIND_SWEEP, [c["ci_low"] for c in cells], [c["ci_high"] for c in cells], color=color, alpha=0.12)
         axis.axvline(TRAINING_WIND, color="gray", linewidth=0.8)
