@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from sb3_rsreinforce.common.evaluation import RiskReport, evaluate_risk
+from sb3_rsreinforce.common.vec_env import VEC_ENVS
 
 PERTURBATION_WRAPPER = "sb3_rsreinforce.envs.perturbation.PhysicsPerturbation"
 
@@ -104,11 +105,6 @@ def resolve_exp_id(algo: str, env_id: str, folder: str, exp_id: int) -> int:
     return latest
 
 
-VEC_ENVS = ("dummy", "gymnasium")
-"""How the test envs are stepped: SB3's ``DummyVecEnv`` (rl_zoo3's choice), or gymnasium's vector env
-(:func:`~sb3_rsreinforce.common.vec_env.vec_env_from_env_fns`: the native one where the env has one)."""
-
-
 def load(
     algo: str,
     env_id: str,
@@ -123,8 +119,8 @@ def load(
     The model and its test env, as rl_zoo3's ``enjoy`` builds them (with the perturbation as an env wrapper).
 
     :param n_envs: copies of the test env (a VecEnv of several evaluates the same episodes in fewer, batched steps)
-    :param vec_env: one of :data:`VEC_ENVS`; ``"gymnasium"`` steps CartPole-v1 and Acrobot-v1 in one batched
-        computation, perturbed physics included
+    :param vec_env: one of :data:`~sb3_rsreinforce.common.vec_env.VEC_ENVS` (``"dummy"``: rl_zoo3's DummyVecEnv);
+        ``"gymnasium"`` steps CartPole-v1 and Acrobot-v1 in one batched computation, perturbed physics included
     :raises ValueError: for another ``vec_env``
     """
     if vec_env not in VEC_ENVS:

@@ -265,6 +265,11 @@ def make_gymnasium_vec_env(
     return VecMonitor(env, monitor_dir)
 
 
+VEC_ENVS = ("dummy", "gymnasium")
+"""The collection choices of the studies and of ``risk-eval`` (``--vec-env``): SB3's DummyVecEnv, or gymnasium's
+vector env through :class:`GymnasiumVecEnv` (the native one where the env has one)."""
+
+
 OUR_VECTOR_ENVS = {"Acrobot-v1": "sb3_rsreinforce.envs.acrobot_vector:AcrobotVectorEnv"}
 """Native vector envs of ours, for registered envs that gymnasium has none for: its dynamics, batched."""
 

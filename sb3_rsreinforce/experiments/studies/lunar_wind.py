@@ -286,7 +286,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
         lines += [f"{mode.capitalize()} actions:", "", header, "| --- | --- | --- | --- | --- | --- | --- |"]
         for arm, entry in summary.items():
             seeds = f"{entry['seeds']}" + (f" ({entry['diverged']} diverged)" if entry["diverged"] else "")
-            if "mean" not in entry:
+            if "wind_sweep" not in entry:  # every seed diverged: nothing was evaluated
                 cells = ["diverged in training"] * len(MEASURES)
             else:
                 measures = entry if mode == "sampled" else entry["deterministic"]

@@ -44,6 +44,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from torch import nn
 
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS
+from sb3_rsreinforce.common.vec_env import VEC_ENVS
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.statistics import bootstrap_band, episodes_to_threshold, iqm_with_interval, moving_average
 from sb3_rsreinforce.zoo import config_path
@@ -85,9 +86,8 @@ def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float, st
 
 GYMNASIUM_IDS = {"CartPole": "CartPole-v1", "Acrobot": "Acrobot-v1"}
 """The gymnasium env of each of the paper's envs (CartPole-v1 with CartPole-v0's 200-step limit)."""
-VEC_ENVS = ("dummy", "gymnasium")
-"""How a run collects its batch: one env, episode after episode (SB3's DummyVecEnv of one), or one native vector env
-of ``episodes_per_update`` envs, one episode each (:class:`~sb3_rsreinforce.GymnasiumVecEnv`)."""
+# VEC_ENVS: how a run collects its batch: one env, episode after episode (SB3's DummyVecEnv of one), or one native
+# vector env of ``episodes_per_update`` envs, one episode each (:class:`~sb3_rsreinforce.GymnasiumVecEnv`).
 
 
 def make_env(env: str, vec_env: str = "dummy", n_envs: int = 1) -> Any:

@@ -21,11 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from sb3_rsreinforce.common.vec_env import VEC_ENVS
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, write_summary
 from sb3_rsreinforce.experiments.zoo_runs import zoo_evaluate, zoo_train
-
-VEC_ENVS = ("dummy", "gymnasium")
-"""``risk-eval``'s choices (:data:`sb3_rsreinforce.risk_eval.VEC_ENVS`; that module needs the zoo extra)."""
 
 HELP = "benchmark 2b: models trained on nominal physics, evaluated on perturbed physics"
 OUT = "runs/robustness"
@@ -63,7 +61,8 @@ class RobustRun:
     seed: int
     timesteps: int
     vec_env: str = "dummy"
-    """How the evaluation steps its ``EVAL_ENVS`` test envs: ``risk-eval``'s ``VEC_ENVS`` (the training is the zoo's)."""
+    """How the evaluation steps its test envs, one of ``VEC_ENVS``: ``EVAL_ENVS`` of DummyVecEnv, or ``EVAL_EPISODES``
+    native ones (the training is the zoo's either way)."""
 
     @property
     def name(self) -> str:
