@@ -221,7 +221,9 @@ def _target_distance(a):
 def test_every_action_space_learns_its_best_action(action_space, reward_fn, best, kwargs):
     kwargs = {"beta": -1.0, **kwargs}
     total = kwargs.pop("total", 3000)
-    model = RSReinforce("MlpPolicy", OneStepEnv(action_space, reward_fn), n_episodes=10, seed=0, **kwargs)
+    # One batch of 10 episodes is one step of 10 envs (seeds 0, 1 and 2 all land within 0.16 of the best action).
+    env = make_vec_env(OneStepEnv, n_envs=10, seed=0, env_kwargs={"action_space": action_space, "reward_fn": reward_fn})
+    model = RSReinforce("MlpPolicy", env, n_episodes=10, seed=0, **kwargs)
     model.learn(total)
     learned = _learned_action(model)
     if isinstance(action_space, spaces.Box):

@@ -54,8 +54,15 @@ def test_report_of_fixed_returns_by_hand():
 )
 def test_any_sb3_model_gets_the_means_of_evaluate_policy(make):
     model = make(make_vec_env("CartPole-v1", seed=0))
-    report = evaluate_risk(model, make_vec_env("CartPole-v1"), n_eval_episodes=5, deterministic=True, seed=7)
-    mean, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=7), n_eval_episodes=5, deterministic=True)
+
+    # An untrained deterministic policy can balance for CartPole's 500 steps: cut at 100, for time (one episode ends
+    # before, the others are truncated, when this was written).
+    def short_cartpole(seed=None):
+        return make_vec_env("CartPole-v1", seed=seed, env_kwargs={"max_episode_steps": 100})
+
+    report = evaluate_risk(model, short_cartpole(), n_eval_episodes=5, deterministic=True, seed=7)
+    mean, _ = evaluate_policy(model, short_cartpole(seed=7), n_eval_episodes=5, deterministic=True)
+    print(f"{type(model).__name__}: episode lengths {report.lengths}")
     assert report.n_episodes == 5 and report.mean == pytest.approx(mean)
     assert report.deterministic is True and sum(report.lengths) == pytest.approx(sum(report.returns))  # +1 per step
     # The model's own beta by default, where it has one.

@@ -26,8 +26,10 @@ class SafeProbability(BaseCallback):
         self.history.append(RiskyChoiceEnv.action_probability(self.model.policy, RiskyChoiceEnv.SAFE))
 
 
-def train_risky_choice(beta: float, seed: int, updates: int) -> tuple[RSReinforce, np.ndarray]:
-    model = RSReinforce("MlpPolicy", RiskyChoiceEnv(), beta=beta, seed=seed)
+def train_risky_choice(beta: float, seed: int, updates: int, n_envs: int = 1) -> tuple[RSReinforce, np.ndarray]:
+    """P(safe) before each of ``updates`` updates of the defaults (10 episodes each) on ``n_envs`` envs."""
+    env = RiskyChoiceEnv() if n_envs == 1 else make_vec_env(RiskyChoiceEnv, n_envs=n_envs, seed=seed)
+    model = RSReinforce("MlpPolicy", env, beta=beta, seed=seed)
     recorder = SafeProbability()
     model.learn(updates * model.n_episodes, callback=recorder)
     return model, np.array(recorder.history)
@@ -48,7 +50,8 @@ def test_risky_choice_env_certainty_equivalents():
 def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected, seed):
     # Gamble: 0 or 2.4 with probability 1/2 (mean 1.2); sure reward: 1. Certainty equivalent of the gamble
     # at beta = -1: 0.61 < 1, so the exponential criterion prefers the sure reward; at beta >= 0 the gamble.
-    model, p_safe = train_risky_choice(beta, seed, updates=300)
+    # 10 envs: a batch is one step (seeds 0 to 3 all ended above 0.997 when this was written).
+    model, p_safe = train_risky_choice(beta, seed, updates=300, n_envs=10)
     p_expected = p_safe if expected == RiskyChoiceEnv.SAFE else 1 - p_safe
     assert p_expected[-1] > 0.95
     assert model.predict(np.ones((1, 1), dtype=np.float32), deterministic=True)[0][0] == expected

@@ -18,7 +18,7 @@ import optuna
 import pytest
 
 from sb3_rsreinforce import zoo
-from tests.test_zoo import OPTIMIZE, run_zoo, zoo_command
+from tests.test_zoo import OPTIMIZE, zoo_command
 
 USER, PASSWORD = "optuna", "secret"
 
@@ -107,13 +107,16 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     ],
     ids=["wrong password", "no server on the port"],
 )
-def test_a_storage_that_cannot_be_used_is_one_line(postgres, tmp_path, change, reason):
+def test_a_storage_that_cannot_be_used_is_one_line(postgres, tmp_path, change, reason, capsys):
+    # In this process: the console script's one line and exit status are test_zoo's (a bad YAML file).
     url = change(postgres)
-    result = run_zoo("train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "1", "--storage", url, "--study-name", "x",
-                     "-f", str(tmp_path), cwd=tmp_path)  # fmt: skip
-    assert result.returncode == 2
-    assert "Traceback" not in result.stderr
-    [line] = result.stderr.strip().splitlines()
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["train", "--env", "CartPole-v1", *OPTIMIZE, "--n-trials", "1", "--storage", url, "--study-name", "x",
+                  "-f", str(tmp_path)])  # fmt: skip
+    assert info.value.code == 2
+    stderr = capsys.readouterr().err
+    assert "Traceback" not in stderr
+    [line] = stderr.strip().splitlines()
     assert line.startswith("rsreinforce-zoo train: error: cannot use the Optuna storage postgresql://optuna:***@127.0.0.1:")
     assert reason in line and PASSWORD not in line
 

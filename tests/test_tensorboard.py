@@ -147,13 +147,10 @@ def test_a_real_tensorboard_server_serves_the_runs_tags_and_layout(log_dir):
 
 
 @pytest.mark.slow
-def test_plot_command_writes_a_png_for_two_runs(log_dir, tmp_path):
+def test_plot_command_writes_a_png_for_two_runs(log_dir, tmp_path, capsys):
     output = tmp_path / "risk.png"
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_rsreinforce.plot", str(log_dir), "-o", str(output)], capture_output=True, text=True
-    )
-    assert result.returncode == 0, result.stderr
-    assert "2 runs" in result.stdout
+    plot.main([str(log_dir), "-o", str(output)])  # python -m sb3_rsreinforce.plot, in this process
+    assert capsys.readouterr().out == f"wrote {output} (2 runs)\n"
     assert output.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and output.stat().st_size > 20_000
 
 

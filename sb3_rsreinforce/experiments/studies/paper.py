@@ -464,12 +464,6 @@ def record_rows(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def read_csv(path: Path) -> list[dict[str, Any]]:
-    """``results.csv``'s rows, as strings."""
-    with path.open(newline="") as file:
-        return list(csv.DictReader(file))
-
-
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """
     Write ``results.csv``, the figures (``beta_sweep.png`` only when the sweep ran), ``summary.json`` and
@@ -489,6 +483,6 @@ def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any
         stale = out / ("beta_sweep.png" if sweep else "learning_curves.png")
         if plot_curves(rows, out, sweep=sweep) is None:
             stale.unlink(missing_ok=True)  # a figure of runs no longer there would mislead
-    summary = summarize(read_csv(out / "results.csv"))
+    summary = summarize(rows)  # the CSV's rows: it writes each float as its repr, which reads back exactly
     write_summary(out, summary_markdown(summary), summary)
     return summary
