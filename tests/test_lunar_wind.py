@@ -61,11 +61,22 @@ def test_the_summary_gives_each_arms_rates_and_returns_as_iqms_over_seeds(tmp_pa
         "15": ppo["deterministic"]["crash_rate"],  # the training wind: the deterministic evaluation itself
         "20": pytest.approx({"iqm": 0.2, "ci_low": 0.2, "ci_high": 0.2}),
     }
+    # A wind cell's other episodes hover: 1 - wind / 100.
+    assert ppo["wind_sweep_hover_rate"]["20"] == pytest.approx({"iqm": 0.8, "ci_low": 0.8, "ci_high": 0.8})
+    assert (
+        ppo["wind_sweep_hover_rate"]["15"]
+        == ppo["deterministic"]["hover_rate"]
+        == pytest.approx({"iqm": 0.65, "ci_low": 0.6, "ci_high": 0.7})
+    )
     assert ppo["train_hours"] == 0.02
     assert json.loads((tmp_path / "summary.json").read_text()) == document
     markdown = (tmp_path / "summary.md").read_text()
     assert markdown.startswith("**Partial results**") and markdown == capsys.readouterr().out
     assert "| ppo | 2 | 0.30 [0.20, 0.40] | 0.20 [0.10, 0.30] | 0.50 [0.50, 0.50] | 35.0 [5.0, 65.0] | -100.0" in markdown
+    assert "Hover rate (truncated at 1000 steps) on the wind sweep (deterministic actions):" in markdown
+    assert (
+        "| rsppo_beta-0.01 | 1.00 [1.00, 1.00] | 0.95 [0.95, 0.95] | 0.90 [0.90, 0.90] | 0.85 [0.85, 0.85] | 0.80" in markdown
+    )
     for figure in ("frontier.png", "wind_sweep.png"):
         assert (tmp_path / figure).stat().st_size > 10_000
 

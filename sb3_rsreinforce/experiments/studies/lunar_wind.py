@@ -17,9 +17,9 @@ seeds, with 95% bootstrap intervals, of the crash, landing and hover rates, the 
     python -m sb3_rsreinforce.experiments lunar-wind --seeds 10 --workers 2 --out docs/results/risk/lunar_wind
 
 Writes ``summary.json`` (per arm: ``seeds``, ``crash_rate``, ``landing_rate``, ``hover_rate``, ``mean`` and
-``cvar`` with sampled actions, the same under ``deterministic``, and ``wind_sweep``: the deterministic crash rate per
-``wind_power``), ``summary.md``, ``frontier.png`` (drawn by ``risk-eval``'s own frontier, with crashes as failures)
-and ``wind_sweep.png``.
+``cvar`` with sampled actions, the same under ``deterministic``, ``wind_sweep``: the deterministic crash rate per
+``wind_power``, and ``wind_sweep_hover_rate``: the hover rate there), ``summary.md``, ``frontier.png`` (drawn by
+``risk-eval``'s own frontier, with crashes as failures) and ``wind_sweep.png``.
 """
 
 import argparse
@@ -229,6 +229,19 @@ def arm_order(record: dict[str, Any]) -> tuple[int, float, int]:
     return ALGOS.index(spec["algo"]), -(spec["beta"] or 0.0), spec["seed"]
 
 
+def wind_sweep(rows: Sequence[dict[str, Any]], measure: str) -> dict[str, dict[str, float]]:
+    """Per ``wind_power`` of ``WIND_SWEEP``, the IQM over seeds of ``measure`` with deterministic actions."""
+    return {
+        f"{wind:g}": iqm_with_interval(
+            [
+                episode_measures(row["evaluations"]["deterministic" if wind == TRAINING_WIND else f"wind{wind:g}"])[measure]
+                for row in rows
+            ]
+        )
+        for wind in WIND_SWEEP
+    }
+
+
 def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Per arm (in ``ALGOS`` order, then from mild to strong beta), the IQM over seeds of every measure."""
     arms: dict[str, list[dict[str, Any]]] = {}
@@ -252,17 +265,8 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
                 entry.update(measures)
             else:
                 entry["deterministic"] = measures
-        entry["wind_sweep"] = {
-            f"{wind:g}": iqm_with_interval(
-                [
-                    episode_measures(row["evaluations"]["deterministic" if wind == TRAINING_WIND else f"wind{wind:g}"])[
-                        "crash_rate"
-                    ]
-                    for row in rows
-                ]
-            )
-            for wind in WIND_SWEEP
-        }
+        entry["wind_sweep"] = wind_sweep(rows, "crash_rate")
+        entry["wind_sweep_hover_rate"] = wind_sweep(rows, "hover_rate")
         summary[arm] = entry
     return summary
 
@@ -294,15 +298,18 @@ def table(summary: dict[str, Any], partial: bool) -> str:
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
     winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
-    lines += [
-        "Crash rate on the wind sweep (deterministic actions):",
-        "",
-        f"| arm | {winds} |",
-        "| --- | " + " | ".join("---" for _ in WIND_SWEEP) + " |",
-    ]
-    for arm, entry in summary.items():
-        if "wind_sweep" in entry:
-            lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry["wind_sweep"].values()) + " |")
+    for key, what in (("wind_sweep", "Crash rate"), ("wind_sweep_hover_rate", "Hover rate (truncated at 1000 steps)")):
+        lines += [
+            f"{what} on the wind sweep (deterministic actions):",
+            "",
+            f"| arm | {winds} |",
+            "| --- | " + " | ".join("---" for _ in WIND_SWEEP) + " |",
+        ]
+        for arm, entry in summary.items():
+            if key in entry:
+                lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry[key].values()) + " |")
+        lines.append("")
+    lines.pop()
     diverged = {arm: entry for arm, entry in summary.items() if entry["diverged"]}
     if diverged:
         lines += [
