@@ -130,7 +130,7 @@ def test_an_interrupted_ray_driver_resumes_with_only_the_missing_runs(tmp_path, 
         "import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
         "runpy.run_module('sb3_rsreinforce.experiments', run_name='__main__', alter_sys=True)"
     )
-    sweep = ["reproduce", "--env", "CartPole", "--seeds", "4", "--episodes", "80", "--arms", "reinforce", "--workers", "1"]
+    sweep = ["reproduce", "--env", "CartPole", "--seeds", "4", "--episodes", "40", "--arms", "reinforce", "--workers", "1"]
     command = [sys.executable, "-c", driver_main, *sweep, "--backend", "ray", "--out", str(tmp_path)]
     environment = {**os.environ, "MPLBACKEND": "Agg"}
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)

@@ -43,7 +43,7 @@ def test_linex_loss_by_hand():
     # Its minimiser over a constant V is the certainty equivalent of the targets.
     targets, beta = np.array([0.0, 1.0, 5.0]), -0.7
     grid = np.linspace(-1, 6, 70_001)
-    best = grid[np.argmin([linex_loss(targets - v, beta).mean() for v in grid])]
+    best = grid[np.argmin(linex_loss(targets - grid[:, None], beta).mean(axis=1))]
     assert best == pytest.approx(certainty_equivalent(targets, beta), abs=1e-4)
 
 

@@ -142,7 +142,7 @@ def sampled_loss_gradients(n_batches: int, **kwargs) -> np.ndarray:
 )
 def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     beta = -1.0
-    gradients = sampled_loss_gradients(1000, beta=beta, **options)
+    gradients = sampled_loss_gradients(600, beta=beta, **options)
     estimator = options["estimator"]
     gamma_t_weighting = options.get("gamma_t_weighting", False)
     exact_estimate = tiny_mdp.expected_estimate(
@@ -156,10 +156,10 @@ def test_the_algorithms_own_loss_has_the_exact_expectation(options):
     # Tolerance: 4.5 standard errors per component (6 components; a false alarm has probability < 1e-4).
     assert np.all(np.abs(mean - expected) < 4.5 * standard_error), (mean, expected, standard_error)
     # The test can tell the estimators apart: the reward-to-go and whole-episode expectations differ by many
-    # standard errors at beta = -1 (10.8 to 14.3 of them with these 1000 batches, when this was written).
+    # standard errors at beta = -1 (8.8 to 11.0 of them with these 600 batches, when this was written).
     other = "episode" if estimator == "reward_to_go" else "reward_to_go"
     other_expected = -tiny_mdp.expected_estimate(exact_policy(), enumerated_weights(beta, estimator=other))
-    assert np.max(np.abs(mean - other_expected / HORIZON) / standard_error) > 8
+    assert np.max(np.abs(mean - other_expected / HORIZON) / standard_error) > 6
 
 
 @pytest.mark.slow

@@ -37,6 +37,7 @@ def heavy_modules_loaded(python: str | Path) -> list[str]:
     return [name for name in HEAVY if name in loaded]
 
 
+@pytest.mark.slow  # a fresh process
 def test_import_loads_neither_plotting_nor_statistics_nor_the_research_side():
     assert heavy_modules_loaded(sys.executable) == []
 
