@@ -50,8 +50,8 @@ def zoo_train(
         command += ["--env-kwargs", *env_kwargs]
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     result = subprocess.run(command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    sys.stderr.write(result.stderr)  # what the training printed (its warnings too), as it would have without the pipe
     if result.returncode != 0:
-        sys.stderr.write(result.stderr)  # what the training printed, as it would have without the pipe
         raise subprocess.CalledProcessError(result.returncode, command, stderr=result.stderr)
 
 

@@ -271,6 +271,11 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return summary
 
 
+def evaluated(entry: dict[str, Any]) -> bool:
+    """Whether a summary entry has measures: some seed of the arm trained without diverging."""
+    return entry["diverged"] < entry["seeds"]
+
+
 def interval_text(value: dict[str, float], digits: int) -> str:
     return f"{value['iqm']:.{digits}f} [{value['ci_low']:.{digits}f}, {value['ci_high']:.{digits}f}]"
 
@@ -290,7 +295,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
         lines += [f"{mode.capitalize()} actions:", "", header, "| --- | --- | --- | --- | --- | --- | --- |"]
         for arm, entry in summary.items():
             seeds = f"{entry['seeds']}" + (f" ({entry['diverged']} diverged)" if entry["diverged"] else "")
-            if "wind_sweep" not in entry:  # every seed diverged: nothing was evaluated
+            if not evaluated(entry):  # every seed diverged
                 cells = ["diverged in training"] * len(MEASURES)
             else:
                 measures = entry if mode == "sampled" else entry["deterministic"]
@@ -306,7 +311,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
             "| --- | " + " | ".join("---" for _ in WIND_SWEEP) + " |",
         ]
         for arm, entry in summary.items():
-            if key in entry:
+            if evaluated(entry):
                 lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry[key].values()) + " |")
         lines.append("")
     lines.pop()
@@ -361,7 +366,7 @@ def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
     figure = Figure(figsize=(5.6 * len(families), 4.8), layout="constrained")
     axes = figure.subplots(1, len(families), squeeze=False, sharey=True)[0]
     for axis, (parent, algos) in zip(axes, families, strict=True):
-        arms = [(arm, entry) for arm, entry in summary.items() if entry["algo"] in algos and "wind_sweep" in entry]
+        arms = [(arm, entry) for arm, entry in summary.items() if entry["algo"] in algos and evaluated(entry)]
         members = [arm for arm, entry in arms if entry["algo"] != parent]
         for arm, entry in arms:
             cells = [entry["wind_sweep"][f"{wind:g}"] for wind in WIND_SWEEP]
@@ -369,8 +374,8 @@ def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
             style = "--"
             if entry["algo"] != parent:
                 color, style = colormaps["viridis"](0.8 - 0.6 * members.index(arm) / max(1, len(members) - 1)), "-"
-            evaluated = entry["seeds"] - entry["diverged"]
-            seeds = f"{evaluated} seed{'s' if evaluated > 1 else ''}"
+            n_evaluated = entry["seeds"] - entry["diverged"]
+            seeds = f"{n_evaluated} seed{'s' if n_evaluated > 1 else ''}"
             seeds += f", {entry['diverged']} more diverged" if entry["diverged"] else ""
             axis.plot(WIND_SWEEP, [c["iqm"] for c in cells], style, marker="o", color=color, label=f"{arm} ({seeds})")
             axis.fill_between(WIND_SWEEP, [c["ci_low"] for c in cells], [c["ci_high"] for c in cells], color=color, alpha=0.12)

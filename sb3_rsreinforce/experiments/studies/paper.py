@@ -86,8 +86,6 @@ def group_key(row: dict[str, Any]) -> tuple[str, str, float, str, int, float, st
 
 GYMNASIUM_IDS = {"CartPole": "CartPole-v1", "Acrobot": "Acrobot-v1"}
 """The gymnasium env of each of the paper's envs (CartPole-v1 with CartPole-v0's 200-step limit)."""
-# VEC_ENVS: how a run collects its batch: one env, episode after episode (SB3's DummyVecEnv of one), or one native
-# vector env of ``episodes_per_update`` envs, one episode each (:class:`~sb3_rsreinforce.GymnasiumVecEnv`).
 
 
 def make_env(env: str, vec_env: str = "dummy", n_envs: int = 1) -> Any:
@@ -121,6 +119,8 @@ class RunSpec:
     episodes_per_update: int = EPISODES_PER_UPDATE
     adam_eps: float = ADAM_EPS
     vec_env: str = "dummy"
+    """How the run collects its batch, one of ``VEC_ENVS``: one env, episode after episode (SB3's DummyVecEnv of one),
+    or one native vector env of ``episodes_per_update`` envs, one episode each (:class:`~sb3_rsreinforce.GymnasiumVecEnv`)."""
 
     @property
     def name(self) -> str:
