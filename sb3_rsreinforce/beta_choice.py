@@ -127,7 +127,7 @@ def choose_beta(
     model: BaseAlgorithm, pilot_steps: int, targets: tuple[float, ...] = BETA_TARGETS, risk: str = "averse"
 ) -> dict[str, Any]:
     """
-    Run the risk-neutral ``model`` for ``pilot_steps`` and propose betas from what it measured.
+    Run the risk-neutral ``model`` for ``pilot_steps`` and propose betas from what it measured::
 
         pilot = RSPPO("MlpPolicy", env, beta=0.0, seed=0)
         choose_beta(pilot, 20_000)["proposals"]   # [{"target": 0.1, "beta": ..., "largest_exponent": ...}, ...]
