@@ -18,17 +18,22 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``
-or ``rssac.yml`` (package data).
+or ``rssac.yml`` (package data). ``train`` and ``enjoy`` run with one torch thread unless ``--num-threads`` is given.
+A ``train`` that fails before a model is saved removes the experiment folder it created.
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
+import csv
 import importlib
 import os
 import random
+import re
 import runpy
+import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+import contextlib
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
@@ -50,6 +55,10 @@ ALGO = "rsreinforce"
 CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml"}
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
+NUM_THREADS = 1
+"""torch's intra-op threads for ``train`` and ``enjoy`` unless ``--num-threads`` is given (rl_zoo3's own default is
+torch's, one per core): small MLPs train fastest with one, and far faster than with two on a loaded machine (the
+measurement: docs/guide/performance.md)."""
 OWN_COMMANDS = {"risk-eval": "sb3_rsreinforce.risk_eval", "choose-beta": "sb3_rsreinforce.beta_choice"}
 """Our subcommands, each a module with ``main(argv)``."""
 NET_ARCHS = {
@@ -294,22 +303,134 @@ BAD_INPUT = (ValueError, TypeError, FileNotFoundError, AssertionError)
 """What rl_zoo3's scripts raise on bad input (an unknown env, a bad hyperparameter in the YAML, a missing file)."""
 
 
+def _bad_input(errors: tuple[type[Exception], ...]) -> tuple[type[Exception], ...]:
+    """``errors``, and a YAML file that does not parse (``--conf-file``), where PyYAML is installed (rl_zoo3 needs it)"""
+    try:
+        import yaml
+    except ImportError:
+        return errors
+    return (*errors, yaml.YAMLError)
+
+
 @contextmanager
 def _one_line_errors(command: str, errors: tuple[type[Exception], ...] = BAD_INPUT) -> Iterator[None]:
     """
-    Bad input, and a missing extra, as one line and exit code 2: say what, not where.
-    ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback of bad input.
+    Bad input, and a missing extra, as one line and exit code 2: say what, not where. A training stopped by the
+    exponential-weight guard (:class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`) as one line and exit
+    code 1: not bad input, but a run that failed. ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback of either.
     """
+    from sb3_rsreinforce.common.maths import ExponentialWeightError
+
+    caught: tuple[type[Exception], ...] = (*_bad_input(errors), ExponentialWeightError)
     try:
         yield
     except MissingExtraError as error:
         sys.stderr.write(f"rsreinforce-zoo {command}: error: {error}\n")
         raise SystemExit(2) from None
-    except errors as error:
+    except caught as error:
         if os.environ.get("RSREINFORCE_ZOO_TRACEBACK"):
             raise
-        sys.stderr.write(f"rsreinforce-zoo {command}: error: {type(error).__name__}: {error}\n")
-        raise SystemExit(2) from None
+        message = " ".join(str(error).split())  # a YAML error's own lines, as one
+        sys.stderr.write(f"rsreinforce-zoo {command}: error: {type(error).__name__}: {message}\n")
+        raise SystemExit(1 if isinstance(error, ExponentialWeightError) else 2) from None
+
+
+DICT_OPTIONS = ("-params", "--hyperparams", "--env-kwargs", "--eval-env-kwargs")
+"""rl_zoo3's options whose ``key:value`` entries it reads with ``eval`` (its ``StoreDict``)."""
+
+
+def check_dict_options(args: Sequence[str]) -> None:
+    """
+    Read every ``key:value`` entry of :data:`DICT_OPTIONS` as rl_zoo3's ``StoreDict`` will (Python's ``eval`` in
+    ``rl_zoo3.utils``), before rl_zoo3 does: there, a bad value ends in a traceback (``beta:abc``: ``NameError``).
+
+    :raises ValueError: naming the entry and why it does not read, with the form that does
+    """
+    from rl_zoo3 import utils
+
+    option = None
+    for arg in args:
+        if arg.startswith("-") and not _is_number(arg):
+            option = arg.partition("=")[0] if arg.partition("=")[0] in DICT_OPTIONS else None
+            if option is None or "=" not in arg:
+                continue
+            arg = arg.partition("=")[2]
+        if option is None:
+            continue
+        key, separator, value = arg.partition(":")
+        if not separator or not key:
+            raise ValueError(f"{option} takes key:value entries, got {arg!r} (e.g. {option} beta:-0.01)")
+        try:
+            eval(value, dict(vars(utils)))  # what StoreDict does with it
+        except Exception as error:
+            raise ValueError(
+                f"{option} {arg}: the value {value!r} is not a Python expression ({type(error).__name__}: {error}); "
+                f"numbers, True/False/None, lists and dict(...) are read as written, and a string needs its own quotes "
+                f"({key}:\"'{value}'\")"
+            ) from None
+
+
+def _is_number(arg: str) -> bool:
+    """Whether ``arg`` is a number (``-5``), which argparse reads as a value, not an option."""
+    try:
+        float(arg)
+    except ValueError:
+        return False
+    return True
+
+
+def check_n_timesteps(args: Sequence[str]) -> None:
+    """:raises ValueError: an ``-n`` / ``--n-timesteps`` given below 1 (rl_zoo3 would train the config's whole budget)"""
+    value = _option_value(args, "-n", "--n-timesteps")
+    if value is None:
+        return
+    try:
+        steps = int(value)
+    except ValueError:
+        return  # rl_zoo3's argparse names it
+    if steps < 1:
+        raise ValueError(
+            f"-n/--n-timesteps must be a positive number of steps, got {steps}; leave it out to train the config's budget"
+        )
+
+
+def monitored_steps(folder: Path) -> int:
+    """:return: the steps of the finished episodes that the Monitor files (``*.monitor.csv``) in ``folder`` recorded"""
+    steps = 0
+    for path in sorted(folder.rglob("*monitor.csv")):
+        with path.open(newline="") as file:
+            next(file, None)  # Monitor's JSON header line
+            steps += sum(int(float(row["l"])) for row in csv.DictReader(file) if row.get("l"))
+    return steps
+
+
+REMOVED = re.compile(r"Monitor files had recorded (\d+) steps")
+"""How :func:`removed_without_model`'s line gives the steps of a removed experiment (the studies read it)."""
+
+
+@contextmanager
+def removed_without_model(command: str, algo_folder: Path) -> Iterator[None]:
+    """
+    A ``train`` that fails (an error, an exit, Ctrl-C outside ``learn``: rl_zoo3 saves the model on Ctrl-C inside it)
+    leaves no experiment folder without a model: every folder it created under ``algo_folder`` that holds no
+    ``.zip`` (a final model, a best model or a checkpoint) is removed, and one line says so, with the steps its
+    Monitor files had recorded. Otherwise the folder would count as the latest experiment, and ``enjoy`` and
+    ``risk-eval`` without ``--exp-id`` would fail on it.
+    """
+    before = {path for path in algo_folder.iterdir() if path.is_dir()} if algo_folder.is_dir() else set()
+    try:
+        yield
+    except BaseException:
+        created = sorted(path for path in algo_folder.glob("*") if path.is_dir() and path not in before)
+        for folder in created:
+            if not any(folder.rglob("*.zip")):
+                steps = monitored_steps(folder)
+                shutil.rmtree(folder, ignore_errors=True)
+                sys.stderr.write(
+                    f"rsreinforce-zoo {command}: removed {folder}: no model was saved (its Monitor files had recorded "
+                    f"{steps} steps)\n"
+                )
+        raise
 
 
 POSTGRESQL_DRIVERS = {"postgresql": "psycopg", "postgresql+psycopg": "psycopg"}
@@ -385,6 +506,16 @@ def _one_line_storage_errors(command: str, storage: str | None) -> Iterator[None
         raise SystemExit(2) from None
 
 
+def plain_text(doc: str) -> str:
+    """
+    A reST docstring as a terminal shows it: ``:func:`~a.b```  as ``b``, ``` ``x`` ``` as ``x``, and a literal block's
+    ``::`` as ``:``.
+    """
+    text = re.sub(r":[a-z]+:`~?([^`<]*?)(?: <[^>]*>)?`", lambda match: match.group(1).rsplit(".", 1)[-1], doc)
+    text = re.sub(r"``([^`]*)``", r"\1", text)
+    return re.sub(r"::$", ":", text, flags=re.M)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """``rsreinforce-zoo {train,enjoy,record-video} [rl_zoo3 flags]``, or ``risk-eval`` or ``choose-beta`` [options]"""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -393,7 +524,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args and args[0] not in ("-h", "--help"):
             sys.stderr.write(usage + f"rsreinforce-zoo: error: unknown command {args[0]!r}\n")
             raise SystemExit(2)
-        sys.stdout.write(usage + __doc__)
+        sys.stdout.write(usage + plain_text(__doc__ or ""))
         return
     command, rest = args[0], args[1:]
     if command in OWN_COMMANDS:  # ours: sb3_rsreinforce.risk_eval (which also draws) and sb3_rsreinforce.beta_choice
@@ -407,10 +538,17 @@ def main(argv: Sequence[str] | None = None) -> None:
         rest = ["--algo", ALGO, *rest]
     if command == "train" and (algo or ALGO) in CONFIG_FILES and _option_value(rest, "-conf", "--conf-file") is None:
         rest += ["--conf-file", str(config_path(CONFIG_FILES[algo or ALGO]))]
+    if command in ("train", "enjoy") and _option_value(rest, "--num-threads") is None:
+        rest += ["--num-threads", str(NUM_THREADS)]
     storage = _option_value(rest, "--storage")
-    with _one_line_errors(command), _one_line_storage_errors(command, storage):
+    algo_folder = Path(_option_value(rest, "-f", "--log-folder") or "logs") / (algo or ALGO)
+    cleanup = removed_without_model(command, algo_folder) if command == "train" else contextlib.nullcontext()
+    with cleanup, _one_line_errors(command), _one_line_storage_errors(command, storage):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
         _check_storage_driver(storage)
+        check_dict_options(rest)
+        if command == "train":
+            check_n_timesteps(rest)
         if (
             command == "train"
             and storage

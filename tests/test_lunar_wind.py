@@ -102,8 +102,10 @@ def test_an_unfinished_evaluation_is_not_a_finished_run():
 
 def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
     error = "the LinEx gradient's norm is 2.9841e+29 (beta=-0.081): its square overflows float32. Use a smaller |beta|."
-    stderr = "Traceback (most recent call last):\n  ...\n" + lunar_wind.DIVERGED + error + "\n"
+    removed = "rsreinforce-zoo train: removed f/rsdqn/LunarLander-v3_1: no model was saved (its Monitor files had recorded "
+    stderr = "a warning\n" + lunar_wind.DIVERGED + error + "\n" + removed + "8123 steps)\n"
     assert lunar_wind.diverged(stderr) == error and lunar_wind.diverged("ValueError: something else\n") is None
+    assert lunar_wind.steps_before(stderr) == 8123 and lunar_wind.steps_before("") == 0
     failed = [
         {"spec": LunarRun("rsdqn", -0.081, seed).__dict__ | {}, "timesteps": 100, "train_seconds": 18.0,
          "diverged": {"error": error, "steps_before": 8000 + seed}}
@@ -118,13 +120,3 @@ def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
     assert "| rsdqn_beta-0.081 | 2 (2 diverged) | diverged in training |" in markdown
     assert "- rsdqn_beta-0.081: 2 of 2 seeds, after [8000, 8001] steps" in markdown
     assert (tmp_path / "frontier.png").is_file() and (tmp_path / "wind_sweep.png").is_file()  # the evaluated arms
-
-
-def test_the_monitor_files_count_the_steps_before_a_divergence(tmp_path):
-    assert lunar_wind.monitored_steps(tmp_path) == 0
-    for experiment, lengths in ((1, (70, 130)), (2, (60, 140, 25)), (10, (70, 130))):  # 10 is the latest, not 2
-        run = tmp_path / "rsdqn" / f"LunarLander-v3_{experiment}"
-        run.mkdir(parents=True)
-        rows = "".join(f"-100.5,{length},0.1\n" for length in lengths)
-        (run / "0.monitor.csv").write_text('#{"t_start": 0, "env_id": "LunarLander-v3"}\nr,l,t\n' + rows)
-    assert lunar_wind.monitored_steps(tmp_path) == 200

@@ -308,6 +308,86 @@ def test_bad_yaml_gives_a_clear_error(case, tmp_path, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err, err[-3000:]
+    assert not list(tmp_path.glob("*/*_[0-9]*")), "a failed train left an experiment folder without a model"
+
+
+BAD_COMMANDS = {
+    "malformed-yaml": (["--conf-file", "{bad}"], "ScannerError: while scanning a quoted scalar"),
+    "unreadable-param": (["-params", "beta:abc"], "-params beta:abc: the value 'abc' is not a Python expression"),
+    "param-without-value": (["--env-kwargs", "enable_wind"], "--env-kwargs takes key:value entries"),
+    "negative-budget": (["-n", "-5"], "-n/--n-timesteps must be a positive number of steps, got -5"),
+    "zero-budget": (["--n-timesteps=0"], "-n/--n-timesteps must be a positive number of steps, got 0"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_COMMANDS))
+def test_bad_command_lines_give_one_line_and_exit_code_2(case, tmp_path, capsys):
+    (tmp_path / "bad.yml").write_text('CartPole-v1:\n  n_timesteps: 1000\n  policy: "MlpPolicy\n')
+    args, message = BAD_COMMANDS[case]
+    args = [arg.format(bad=tmp_path / "bad.yml") for arg in args]
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["train", "--algo", "rsppo", "-f", str(tmp_path), "--eval-freq", "-1", *args])
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and line.startswith("rsreinforce-zoo train: error: ") and message in line, line
+    assert not (tmp_path / "rsppo").exists() or not list((tmp_path / "rsppo").iterdir())
+
+
+def test_a_failed_train_removes_its_experiment_folder_and_the_latest_experiment_is_the_last_model(tmp_path, capsys):
+    (tmp_path / "rsppo" / "CartPole-v1_1").mkdir(parents=True)
+    (tmp_path / "rsppo" / "CartPole-v1_1" / "CartPole-v1.zip").write_bytes(b"a model")  # an earlier, good experiment
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["train", "--algo", "rsppo", "-f", str(tmp_path), "--eval-freq", "-1", "-n", "64", "-params", "betta:1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and "unexpected keyword argument 'betta'" in err[0]
+    removed = tmp_path / "rsppo" / "CartPole-v1_2"
+    assert err[1] == f"rsreinforce-zoo train: removed {removed}: no model was saved (its Monitor files had recorded 0 steps)"
+    assert sorted(path.name for path in (tmp_path / "rsppo").iterdir()) == ["CartPole-v1_1"]
+    from rl_zoo3.utils import get_latest_run_id
+
+    assert get_latest_run_id(str(tmp_path / "rsppo"), "CartPole-v1") == 1  # what enjoy and risk-eval load
+
+
+def test_a_training_stopped_by_the_guard_is_one_line_and_exit_code_1(tmp_path, capsys):
+    from sb3_rsreinforce.experiments.studies import lunar_wind
+
+    args = ["train", "--algo", "rsreinforce", "-f", str(tmp_path), "--eval-freq", "-1", "-n", "2000", "--seed", "0"]
+    with pytest.raises(SystemExit) as info:  # beta * R of about 1000 at beta 50: out of float32's range
+        zoo.main([*args, "-params", "beta:50.0", "n_episodes:2"])
+    err = capsys.readouterr().err
+    assert info.value.code == 1 and "Traceback" not in err
+    assert lunar_wind.diverged(err) is not None and "overflow (beta=50.0" in lunar_wind.diverged(err)
+    assert lunar_wind.steps_before(err) > 0 and not list((tmp_path / "rsreinforce").iterdir())
+
+
+def test_risk_eval_names_a_misspelled_env_and_the_closest_registered_one(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["risk-eval", "--algo", "rsppo", "--env", "Acrobat-v1", "-f", str(tmp_path)])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert info.value.code == 2 and last.endswith("--env Acrobat-v1: no such env in gymnasium's registry; did you mean Acrobot-v1?")
+
+
+def test_monitored_steps_counts_the_finished_episodes_of_every_monitor_file(tmp_path):
+    assert zoo.monitored_steps(tmp_path) == 0
+    for name, lengths in (("0.monitor.csv", (70, 130)), ("1.monitor.csv", (60, 140, 25))):
+        rows = "".join(f"-100.5,{length},0.1\n" for length in lengths)
+        (tmp_path / name).write_text('#{"t_start": 0, "env_id": "LunarLander-v3"}\nr,l,t\n' + rows)
+    assert zoo.monitored_steps(tmp_path) == 425
+
+
+def test_help_is_plain_text_not_rest(capsys):
+    zoo.main(["--help"])
+    out = capsys.readouterr().out
+    assert "rsreinforce-zoo train --algo rsppo --env LunarLander-v3 -f logs" in out and "register adds our" in out
+    assert "``" not in out and ":func:" not in out and "::" not in out
+
+
+def test_train_and_enjoy_get_one_torch_thread_unless_asked(monkeypatch):
+    seen = []
+    monkeypatch.setattr("rl_zoo3.train.train", lambda: seen.append(list(sys.argv)))
+    zoo.main(["train", "--env", "CartPole-v1"])
+    zoo.main(["train", "--env", "CartPole-v1", "--num-threads", "2"])
+    assert seen[0][-2:] != ["--num-threads", "2"] and seen[0][seen[0].index("--num-threads") + 1] == "1"
+    assert seen[1].count("--num-threads") == 1 and seen[1][seen[1].index("--num-threads") + 1] == "2"
 
 
 def test_unknown_subcommand_is_a_usage_error(capsys):

@@ -103,7 +103,7 @@ class LunarRun:
                 "spec": asdict(self),
                 "timesteps": steps,
                 "train_seconds": round(time.perf_counter() - start, 1),
-                "diverged": {"error": message, "steps_before": monitored_steps(folder)},
+                "diverged": {"error": message, "steps_before": steps_before(error.stderr)},
             }
         trained = time.perf_counter()
         evaluations = {
@@ -131,28 +131,25 @@ class LunarRun:
 
 RUN = LunarRun
 
-DIVERGED = "sb3_rsreinforce.common.maths.ExponentialWeightError: "
-"""How a member's training ends when its exponential weights overflow (the guard's error, last on stderr)."""
+DIVERGED = "rsreinforce-zoo train: error: ExponentialWeightError: "
+"""How a member's training ends when its exponential weights overflow (the guard's error, one line on stderr)."""
 
 
 def diverged(stderr: str | None) -> str | None:
-    """:return: the guard's message, if the training stopped on it (the last line of ``stderr``); else None"""
-    lines = (stderr or "").strip().splitlines()
-    return lines[-1].removeprefix(DIVERGED) if lines and lines[-1].startswith(DIVERGED) else None
+    """:return: the guard's message, if the training stopped on it (a line of ``stderr``); else None"""
+    lines = [line for line in (stderr or "").splitlines() if line.startswith(DIVERGED)]
+    return lines[-1].removeprefix(DIVERGED) if lines else None
 
 
-def monitored_steps(folder: Path) -> int:
+def steps_before(stderr: str | None) -> int:
     """
-    The steps of the finished episodes that the Monitor files of the zoo's latest experiment in ``folder`` recorded
-    (a resumed sweep trains a run again in the same folder, as its next experiment).
+    The steps of the finished episodes of a training that failed: ``rsreinforce-zoo train`` removes its experiment
+    folder (no model was saved) and says how many steps its Monitor files had recorded. 0 where it says nothing.
     """
-    import pandas as pd
+    from sb3_rsreinforce.zoo import REMOVED
 
-    experiments = [path for path in folder.glob(f"*/{ENV}_*") if path.is_dir()]
-    if not experiments:
-        return 0
-    latest = max(experiments, key=lambda path: int(path.name.rsplit("_", 1)[1]))
-    return int(sum(pd.read_csv(path, skiprows=1)["l"].sum() for path in sorted(latest.glob("*.monitor.csv"))))
+    found = REMOVED.findall(stderr or "")
+    return int(found[-1]) if found else 0
 
 
 def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power: float | None = None) -> dict[str, Any]:
