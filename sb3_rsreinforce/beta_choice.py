@@ -30,6 +30,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
+from sb3_rsreinforce.common.checks import check_env_id
 from sb3_rsreinforce.common.risk import BETA_TARGETS, propose_betas
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsreinforce import RSReinforce
@@ -147,6 +148,11 @@ def choose_beta(
     return {"quantity": quantity, "pilot_steps": int(pilot_steps), **propose_betas(samples, targets, risk)}
 
 
+def two_figures(value: float) -> str:
+    """``value`` to two significant figures, as the proposals are: ``0.93``, ``2.8``, ``3.0``, ``10``, ``1.2e+02``"""
+    return f"{value:#.2g}".rstrip(".")
+
+
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     from rl_zoo3.utils import StoreDict
 
@@ -165,6 +171,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         parser.error(f"--pilot-steps must be >= 1, got {args.pilot_steps}")
     if any(not target > 0 for target in args.targets):
         parser.error(f"--targets must be positive, got {args.targets}")
+    try:
+        check_env_id(args.env)
+    except ValueError as error:
+        parser.error(str(error))
     return args
 
 
@@ -195,14 +205,15 @@ def main(argv: Sequence[str]) -> None:
         result = choose_beta(model, steps, tuple(args.targets), args.risk)
     finally:
         model.env.close()
+    print(f"{args.algo} on {args.env}: pilot at beta 0 for {steps} steps, with the zoo entry's settings")
     print(
-        f"{args.algo} on {args.env}: pilot at beta 0 for {steps} steps; {result['quantity']}s: "
-        f"scale (std) {result['scale']:.4g}, largest |x| {result['largest']:.4g} over {result['n_samples']} samples"
+        f"{result['quantity']}s: scale (std) {result['scale']:.4g}, largest |x| {result['largest']:.4g} "
+        f"over {result['n_samples']} samples"
     )
     print("| |beta| * scale | beta | |beta| * largest |x| |")
     print("| --- | --- | --- |")
     for proposal in result["proposals"]:
-        print(f"| {proposal['target']:g} | {proposal['beta']:g} | {proposal['largest_exponent']:.3g} |")
+        print(f"| {proposal['target']:g} | {proposal['beta']:g} | {two_figures(proposal['largest_exponent'])} |")
     document = {"algo": args.algo, "env": args.env, "env_kwargs": args.env_kwargs, "seed": args.seed, **result}
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(document, indent=2))

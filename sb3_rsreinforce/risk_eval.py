@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_rsreinforce.common.checks import check_env_id
 from sb3_rsreinforce.common.evaluation import RiskReport, evaluate_risk
 from sb3_rsreinforce.common.vec_env import VEC_ENVS
 
@@ -86,6 +87,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         parser.error(f"--n-envs must be >= 1, got {args.n_envs}")
     if not 0 < args.frontier_alpha <= 1:
         parser.error(f"--frontier-alpha must be in (0, 1], got {args.frontier_alpha}")
+    try:
+        check_env_id(args.env)
+    except ValueError as error:
+        parser.error(str(error))
     args.alphas = sorted({*args.alphas, args.frontier_alpha})
     return args
 

@@ -287,3 +287,31 @@ def test_loading_a_missing_file_names_it(algorithm, tmp_path):
     model = algorithm("MlpPolicy", "CartPole-v1", seed=0)
     model.save(tmp_path / "saved")  # SB3 adds .zip; both spellings load
     assert algorithm.load(tmp_path / "saved").seed == algorithm.load(tmp_path / "saved.zip").seed == 0
+
+
+def test_loading_another_familys_model_is_one_clear_error(tmp_path):
+    RSDQN("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "rsdqn")
+    RSPPO("MlpPolicy", "Pendulum-v1", seed=0).save(tmp_path / "rsppo")
+    for algorithm, file, held in (
+        (RSSAC, "rsdqn", "DQNPolicy"),
+        (RSPPO, "rsdqn", "DQNPolicy"),
+        (RSDQN, "rsppo", "ActorCriticPolicy"),
+    ):
+        with pytest.raises(
+            TypeError, match=rf"^{algorithm.__name__}.load: '.*{file}' holds a {held} .* load it with the algorithm"
+        ):
+            algorithm.load(tmp_path / file)
+    assert isinstance(RSDQN.load(tmp_path / "rsdqn.zip"), RSDQN)
+
+
+@pytest.mark.parametrize("algorithm", [RSReinforce, RSPPO, RSDQN, RSSAC], ids=lambda cls: cls.__name__)
+def test_a_tensorboard_log_that_is_not_a_path_and_a_negative_budget_are_one_clear_error(algorithm, tmp_path):
+    env = "Pendulum-v1" if algorithm is RSSAC else "CartPole-v1"
+    with pytest.raises(TypeError, match=r"^tensorboard_log must be a folder path \(str or os.PathLike\) or None, got 123"):
+        algorithm("MlpPolicy", env, tensorboard_log=123)
+    model = algorithm("MlpPolicy", env, tensorboard_log=tmp_path, seed=0)  # a Path is a path
+    with pytest.raises(ValueError, match=r"^total_timesteps must be >= 0 \(the number of steps to train\), got -100"):
+        model.learn(-100)
+    with pytest.raises(TypeError, match=r"total_timesteps must be a number of steps .* got '100'"):
+        model.learn("100")  # type: ignore[arg-type]
+    assert model.num_timesteps == 0 and model.learn(0).num_timesteps == 0

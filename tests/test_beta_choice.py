@@ -128,3 +128,15 @@ def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         zoo.main(["choose-beta", "--algo", "rsa2c", "--env", "Pendulum-v1"])
     assert exit_info.value.code == 2 and "invalid choice: 'rsa2c'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        zoo.main(["choose-beta", "--algo", "rsppo", "--env", "CartPol-v1"])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert exit_info.value.code == 2
+    expected = "--env CartPol-v1: no such env in gymnasium's registry; did you mean CartPole-v1?"
+    assert last == f"rsreinforce-zoo choose-beta: error: {expected}"
+
+
+def test_the_largest_exponent_is_printed_to_two_significant_figures():
+    from sb3_rsreinforce.beta_choice import two_figures
+
+    assert [two_figures(x) for x in (0.927, 2.81, 9.27, 3.0, 10.4, 0.0123)] == ["0.93", "2.8", "9.3", "3.0", "10", "0.012"]

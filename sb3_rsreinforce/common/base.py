@@ -1,24 +1,88 @@
-"""What every algorithm of the package adds to SB3's ``BaseAlgorithm`` for its users: clear errors on load."""
+"""
+What every algorithm of the package adds to SB3's ``BaseAlgorithm`` for its users: one clear line for bad input,
+where SB3 would fail deep inside (``load`` of a missing file or of another family's model, a ``tensorboard_log``
+that is not a path, a negative ``learn`` budget).
+"""
 
 import io
+import json
+import numbers
+import os
 import pathlib
+import zipfile
 from typing import Any, TypeVar
 
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 
-from sb3_rsreinforce.common.checks import check_model_path
+from sb3_rsreinforce.common.checks import check_model_path, check_tensorboard_log
 
-SelfCheckedLoad = TypeVar("SelfCheckedLoad", bound="CheckedLoad")
+SelfCheckedInputs = TypeVar("SelfCheckedInputs", bound="CheckedInputs")
 
 
-class CheckedLoad(BaseAlgorithm):
-    """``load`` that names a missing file in one line (SB3 names the ``.zip.zip`` it tried last)."""
+def saved_policy_class(path: str | os.PathLike) -> type | None:
+    """
+    :param path: a file written by SB3's ``save`` (with or without ``.zip``)
+    :return: the policy class it holds, read from its ``data`` entry alone (no parameters loaded); None where that
+        cannot be read (not a zip, or a class that does not unpickle here: SB3's ``load`` then says why)
+    """
+    from stable_baselines3.common.save_util import json_to_data
+
+    file = pathlib.Path(path)
+    if not file.is_file():
+        file = file.with_name(file.name + ".zip")
+    try:
+        with zipfile.ZipFile(file) as archive:
+            entry = json.loads(archive.read("data")).get("policy_class")
+        policy_class = json_to_data(json.dumps({"policy_class": entry})).get("policy_class") if entry else None
+    except Exception:  # anything SB3's own load reports better
+        return None
+    return policy_class if isinstance(policy_class, type) else None
+
+
+class CheckedInputs(BaseAlgorithm):
+    """
+    Placed first in the bases of each of our algorithms: ``tensorboard_log`` checked at construction, ``learn``'s
+    budget checked when it starts, and ``load`` that names a missing file, or a file of another algorithm family,
+    in one line.
+    """
+
+    def _setup_model(self) -> None:
+        """
+        SB3's ``_setup_model`` (at construction, and on ``load``), after checking ``tensorboard_log`` (RSReinforce,
+        whose ``_setup_model`` is its own, checks it there).
+
+        :raises TypeError: ``tensorboard_log`` is neither None nor a path (SB3 would fail deep inside ``learn``)
+        """
+        check_tensorboard_log(self.tensorboard_log)
+        super()._setup_model()  # type: ignore[safe-super]  # the SB3 parent after us in the bases defines it
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        """
+        SB3's ``_setup_learn``, after checking the budget.
+
+        :raises TypeError: ``total_timesteps`` is not a number
+        :raises ValueError: ``total_timesteps < 0`` (SB3 would silently train nothing)
+        """
+        if isinstance(total_timesteps, bool) or not isinstance(total_timesteps, numbers.Real):
+            kind = type(total_timesteps).__name__
+            raise TypeError(f"total_timesteps must be a number of steps (an int >= 0), got {total_timesteps!r} of type {kind}")
+        if not total_timesteps >= 0:
+            raise ValueError(f"total_timesteps must be >= 0 (the number of steps to train), got {total_timesteps}")
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     @classmethod
     def load(
-        cls: type[SelfCheckedLoad],
+        cls: type[SelfCheckedInputs],
         path: str | pathlib.Path | io.BufferedIOBase,
         env: GymEnv | None = None,
         device: th.device | str = "auto",
@@ -26,11 +90,21 @@ class CheckedLoad(BaseAlgorithm):
         print_system_info: bool = False,
         force_reset: bool = True,
         **kwargs: Any,
-    ) -> SelfCheckedLoad:
+    ) -> SelfCheckedInputs:
         """
-        SB3's ``load``, after checking that ``path`` is a file.
+        SB3's ``load``, after checking that ``path`` is a file and that it holds one of this algorithm's policies.
 
         :raises FileNotFoundError: naming ``path``, if neither it nor ``path + ".zip"`` is a file
+        :raises TypeError: naming the policy it holds, if that is another algorithm family's (a DQN file for RSSAC)
         """
         check_model_path(path)
+        if isinstance(path, (str, os.PathLike)) and not (custom_objects or {}).get("policy_class"):
+            saved = saved_policy_class(path)
+            accepted = tuple(cls.policy_aliases.values())
+            if saved is not None and accepted and not issubclass(saved, accepted):
+                names = ", ".join(sorted({policy.__name__ for policy in accepted}))
+                raise TypeError(
+                    f"{cls.__name__}.load: {str(path)!r} holds a {saved.__name__} ({saved.__module__}), not a policy of "
+                    f"{cls.__name__} ({names}): load it with the algorithm that saved it"
+                )
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)

@@ -128,6 +128,14 @@ def check_policy_observations(policy_class: type, observation_space: spaces.Spac
         )
 
 
+def check_tensorboard_log(value: Any) -> None:
+    """:raises TypeError: ``value`` is neither None nor a folder path (SB3 would fail deep inside ``learn``)"""
+    if value is not None and not isinstance(value, (str, os.PathLike)):
+        raise TypeError(
+            f"tensorboard_log must be a folder path (str or os.PathLike) or None, got {value!r} of type {type(value).__name__}"
+        )
+
+
 def check_model_path(path: Any) -> None:
     """
     :param path: what ``load`` was given: a file path (with or without ``.zip``), or an open file
@@ -141,3 +149,25 @@ def check_model_path(path: Any) -> None:
         return
     tried = "" if given.suffix == ".zip" else f" (nor {str(path) + '.zip'!r})"
     raise FileNotFoundError(f"no saved model at {str(path)!r}{tried}: give the path of a file written by save()")
+
+
+def check_env_id(env_id: str, gym_packages: tuple[str, ...] = ()) -> str:
+    """
+    :param env_id: a gymnasium env id, or ``module:id`` (gymnasium imports the module, which registers the id)
+    :param gym_packages: modules to import first (they register their envs), as rl_zoo3's ``--gym-packages``
+    :return: ``env_id``, if gymnasium's registry holds it
+    :raises ValueError: naming it and the closest registered id, as rl_zoo3's ``train`` does
+    """
+    import difflib
+    import importlib
+
+    import gymnasium as gym
+
+    module, _, name = env_id.rpartition(":")
+    for package in (*gym_packages, *([module] if module else [])):
+        importlib.import_module(package)
+    if name in gym.envs.registry:
+        return env_id
+    closest = difflib.get_close_matches(name, list(gym.envs.registry), n=1)
+    hint = f"did you mean {closest[0]}?" if closest else "no registered id is close to it"
+    raise ValueError(f"--env {env_id}: no such env in gymnasium's registry; {hint}")

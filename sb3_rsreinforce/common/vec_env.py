@@ -24,6 +24,7 @@ from gymnasium.wrappers.vector import DictInfoToList
 from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from sb3_rsreinforce.common.checks import check_positive_int
 
 
 def _cartpole_partial_reset(env: Any, mask: np.ndarray) -> np.ndarray:
@@ -247,7 +248,14 @@ def make_gymnasium_vec_env(
     :param wrappers: per-env wrappers (sync and async only; gymnasium's ``make_vec(wrappers=...)``)
     :param autoreset_mode: of sync and async vector envs (a native one has its own)
     :param monitor_dir: where ``VecMonitor`` writes its ``monitor.csv`` (None: nowhere)
+    :raises TypeError: ``n_envs`` is not an integer
+    :raises ValueError: ``n_envs < 1``, or an unknown ``vectorization_mode``
     """
+    n_envs = check_positive_int("n_envs", n_envs)
+    if vectorization_mode not in (None, "sync", "async", "vector_entry_point"):
+        raise ValueError(
+            f"vectorization_mode must be None, 'sync', 'async' or 'vector_entry_point', got {vectorization_mode!r}"
+        )
     native = None
     if vectorization_mode in (None, "vector_entry_point"):
         native = native_vector_env(env_id, n_envs, **(env_kwargs or {}))

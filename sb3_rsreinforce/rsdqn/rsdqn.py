@@ -10,7 +10,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
 
-from sb3_rsreinforce.common.base import CheckedLoad
+from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
@@ -19,7 +19,7 @@ from sb3_rsreinforce.common.risk_logging import RiskLogging
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
 
 
-class RSDQN(CheckedLoad, RiskLogging, DQN):
+class RSDQN(CheckedInputs, RiskLogging, DQN):
     """
     Risk-sensitive Deep Q-Network: DQN for the entropic criterion, in certainty-equivalent units,
     ``Q(s, a) = (1/beta) log E[exp(beta (r + gamma max_a' Q(s', a')))]``.

@@ -13,7 +13,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_rsreinforce.common.base import CheckedLoad
+from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
@@ -36,7 +36,7 @@ def actor_parameters(policy: ActorCriticPolicy) -> list[th.nn.Parameter]:
     return [parameter for parameter in policy.parameters() if id(parameter) not in own]
 
 
-class RSPPO(CheckedLoad, RiskLogging, PPO):
+class RSPPO(CheckedInputs, RiskLogging, PPO):
     """
     Risk-sensitive Proximal Policy Optimization: PPO (clip version) for the recursive entropic criterion
     ``V(s) = (1/beta) log E[exp(beta (r + gamma V(s')))]``, in certainty-equivalent units.

@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_rsreinforce.common.base import CheckedLoad
+from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
 from sb3_rsreinforce.common.checks import (
     check_bool,
@@ -22,6 +22,7 @@ from sb3_rsreinforce.common.checks import (
     check_positive_real,
     check_real,
     check_tail_fraction,
+    check_tensorboard_log,
 )
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
@@ -55,7 +56,7 @@ def default_optimizer_kwargs(policy_kwargs: dict[str, Any]) -> dict[str, Any]:
     return {**policy_kwargs, "optimizer_kwargs": optimizer_kwargs}
 
 
-class RSReinforce(CheckedLoad, RiskLogging, OnPolicyAlgorithm):
+class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     """
     Risk-sensitive REINFORCE: a Monte Carlo policy gradient for the exponential criterion
     ``J_beta = E[beta * exp(beta * R(tau))]``.
@@ -257,6 +258,7 @@ class RSReinforce(CheckedLoad, RiskLogging, OnPolicyAlgorithm):
             )
 
     def _setup_model(self) -> None:
+        check_tensorboard_log(self.tensorboard_log)
         # load() sets attributes by name: weight options given to load(...) as keyword arguments, or stored one by
         # one by version 0.1.0, land in __dict__ (behind the read-only properties). Fold them into weight_options.
         given = {field.name: self.__dict__.pop(field.name) for field in fields(WeightOptions) if field.name in self.__dict__}

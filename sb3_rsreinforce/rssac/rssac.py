@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
-from sb3_rsreinforce.common.base import CheckedLoad
+from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
@@ -21,7 +21,7 @@ from sb3_rsreinforce.common.risk_logging import RiskLogging
 SelfRSSAC = TypeVar("SelfRSSAC", bound="RSSAC")
 
 
-class RSSAC(CheckedLoad, RiskLogging, SAC):
+class RSSAC(CheckedInputs, RiskLogging, SAC):
     """
     Risk-sensitive Soft Actor-Critic: SAC for the entropic criterion of the soft return, in certainty-equivalent
     units, ``Q(s, a) = (1/beta) log E[exp(beta (r + gamma (Q(s', a') - alpha log pi(a'|s'))))]``, the expectation
