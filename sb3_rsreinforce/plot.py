@@ -3,16 +3,18 @@ Draw the "Risk" charts of every TensorBoard run in a log folder to a PNG, withou
 
     python -m sb3_rsreinforce.plot LOGDIR [-o risk.png] [--share-y]
 
-One row per run (every folder under LOGDIR that holds event files): the returns (mean, certainty equivalent, CVaR,
-min) and the weight diagnostics (mean and std; the effective sample size on its own axis), against timesteps.
-``--share-y`` puts every run on the same scales, to compare runs (betas) by eye. The event files are read with
-TensorBoard's own EventAccumulator. Needs Matplotlib: ``pip install "sb3-rsreinforce[plot]"``.
+One row per run (every folder under LOGDIR that holds event files), sorted by beta: the returns (mean, certainty
+equivalent, CVaR, min) and, where the run logged them, the weight diagnostics (mean and std; the effective sample size
+on its own axis), against timesteps. ``--share-y`` puts every run's returns on one scale, and every effective sample
+size, to compare runs (betas) by eye; the weights share a scale only between runs of the same beta (their size is
+beta's). The event files are read with TensorBoard's own EventAccumulator. Needs Matplotlib: ``pip install "sb3-rsreinforce[plot]"``.
 """
 
 import argparse
+import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -26,10 +28,14 @@ RETURN_TAGS = {
 }
 WEIGHT_TAGS = {"train/weight_mean": "weight mean", "train/weight_std": "weight std"}
 ESS_TAG = "train/weight_ess"
+BETA_TAG = "train/beta"
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def find_runs(log_dir: Path) -> list[Path]:
-    """:return: every folder under ``log_dir`` (itself included) that holds TensorBoard event files, sorted"""
+    """:return: every folder under ``log_dir`` (itself included) that holds TensorBoard event files, sorted by name"""
     return sorted({path.parent for path in log_dir.rglob("events.out.tfevents.*") if path.is_file()})
 
 
@@ -44,62 +50,117 @@ def read_scalars(run: Path) -> dict[str, tuple[list[int], list[float]]]:
     }
 
 
-def plot_runs(log_dir: Path, output: Path, share_y: bool = False) -> list[Path]:
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?", re.IGNORECASE)
+
+
+def run_beta(name: str, scalars: dict[str, tuple[list[int], list[float]]]) -> float | None:
+    """:return: a run's beta: its last ``train/beta``, else the first number in its name (``beta_-0.01_1``), else None"""
+    if BETA_TAG in scalars and scalars[BETA_TAG][1]:
+        return float(scalars[BETA_TAG][1][-1])
+    found = NUMBER.search(name)
+    return float(found.group()) if found else None
+
+
+def weight_units(beta: float | None) -> str:
+    """What a run's weight panel measures: at beta = 0 the weights are the returns themselves (REINFORCE)."""
+    return "return" if beta == 0 else "beta * exp(beta * R)"
+
+
+def draw_returns(axis: Any, name: str, scalars: dict[str, tuple[list[int], list[float]]]) -> None:
+    """A run's returns panel: the mean, certainty equivalent, CVaR and min it logged."""
+    for tag, label in RETURN_TAGS.items():
+        if tag in scalars:
+            axis.plot(*scalars[tag], label=label)
+    axis.set_title(f"{name}: episode returns")
+    axis.set_ylabel("return (window of the last episodes)")
+    axis.grid(alpha=0.3)
+
+
+def draw_weights(axis: Any, name: str, scalars: dict[str, tuple[list[int], list[float]]], units: str) -> list[Any]:
+    """A run's weights panel, in ``units``; :return: the effective sample size's own axis, if the run logged it"""
+    for tag, label in WEIGHT_TAGS.items():
+        if tag in scalars:
+            axis.plot(*scalars[tag], label=label)
+    axis.set_title(f"{name}: exponential weights")
+    axis.set_ylabel(f"weight w_t per batch ({units})")
+    axis.grid(alpha=0.3)
+    if ESS_TAG not in scalars:
+        return []
+    ess_axis = axis.twinx()
+    ess_axis.plot(*scalars[ESS_TAG], color="tab:red", linestyle="--", label="effective sample size")
+    ess_axis.set_ylabel("effective sample size (episodes)")
+    return [ess_axis]
+
+
+def legend_below(axis: Any, sources: list[Any]) -> None:
+    """One legend under ``axis`` of the series drawn on ``sources`` (nothing if they drew none)."""
+    handles: list[Any] = []
+    labels: list[str] = []
+    for source in sources:
+        h, lab = source.get_legend_handles_labels()
+        handles, labels = handles + h, labels + lab
+    if handles:
+        axis.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=len(handles), fontsize="small")
+
+
+def risk_figure(log_dir: Path, share_y: bool = False) -> tuple["Figure", list[Path]]:
     """
+    The charts, one row per run, sorted by beta (by number, then by name): the returns, and the weights where the
+    run logged any (RSDQN and RSSAC log none: their row has the returns panel alone).
+
     :param log_dir: a folder holding one or more runs
-    :param output: the PNG to write
-    :param share_y: one y-scale per column for all runs (to compare them), instead of one per run
-    :return: the runs drawn
+    :param share_y: one y-scale for every returns panel, one for every effective sample size (episodes), and one for
+        the weights panels of each beta: their size is beta's (at beta = 0 they are returns, about 70 on CartPole;
+        at beta = +-0.01 about 1e-3, at -0.1 about 0.1), so a scale shared across betas flattens all but the largest
+    :return: the figure and the runs drawn, in their order
     :raises FileNotFoundError: no event files under ``log_dir``
     :raises MissingExtraError: Matplotlib is not installed
     """
     require_extra("plot", "matplotlib", feature="sb3_rsreinforce.plot")
     from matplotlib.figure import Figure  # no pyplot: no GUI backend, nothing global
 
-    runs = find_runs(log_dir)
-    if not runs:
+    found = find_runs(log_dir)
+    if not found:
         raise FileNotFoundError(f"no TensorBoard event files (events.out.tfevents.*) under {log_dir}")
+    names = {run: str(run.relative_to(log_dir)) if run != log_dir else run.name for run in found}
+    scalars = {run: read_scalars(run) for run in found}
+    betas = {run: run_beta(names[run], scalars[run]) for run in found}
+    runs = sorted(found, key=lambda run: (betas[run] is None, betas[run] or 0.0, names[run]))
     figure = Figure(figsize=(12, 3.4 * len(runs) + 0.8), layout="constrained")
-    axes = figure.subplots(len(runs), 2, squeeze=False, sharex=True, sharey="col" if share_y else False)
+    axes = figure.subplots(len(runs), 2, squeeze=False, sharex=True)
     ess_axes = []
+    weight_axes: dict[float | str, list[Any]] = {}  # by beta: the weights' size grows with |beta|
     for (returns_axis, weights_axis), run in zip(axes, runs, strict=True):
-        scalars = read_scalars(run)
-        name = str(run.relative_to(log_dir)) if run != log_dir else run.name
-        for tag, label in RETURN_TAGS.items():
-            if tag in scalars:
-                returns_axis.plot(*scalars[tag], label=label)
-        returns_axis.set_title(f"{name}: episode returns")
-        returns_axis.set_ylabel("return (window of the last episodes)")
-        for tag, label in WEIGHT_TAGS.items():
-            if tag in scalars:
-                weights_axis.plot(*scalars[tag], label=label)
-        weights_axis.set_title(f"{name}: exponential weights")
-        weights_axis.set_ylabel("weight w_t (per batch)")
-        if ESS_TAG in scalars:
-            ess_axis = weights_axis.twinx()
-            ess_axis.plot(*scalars[ESS_TAG], color="tab:red", linestyle="--", label="effective sample size")
-            ess_axis.set_ylabel("effective sample size (episodes)")
-            ess_axes.append(ess_axis)
-        for axis in (returns_axis, weights_axis):
-            axis.grid(alpha=0.3)
-    if share_y and ess_axes:
-        low = min(axis.get_ylim()[0] for axis in ess_axes)
-        high = max(axis.get_ylim()[1] for axis in ess_axes)
-        for axis in ess_axes:
-            axis.set_ylim(low, high)
+        draw_returns(returns_axis, names[run], scalars[run])
+        if not any(tag in scalars[run] for tag in (*WEIGHT_TAGS, ESS_TAG)):
+            weights_axis.set_axis_off()  # nothing to draw: no empty panel
+            continue
+        weight_axes.setdefault(betas[run] if betas[run] is not None else names[run], []).append(weights_axis)
+        ess_axes += draw_weights(weights_axis, names[run], scalars[run], weight_units(betas[run]))
+    if share_y:
+        for group in ([row[0] for row in axes], *weight_axes.values(), ess_axes):
+            for axis in group[1:]:
+                axis.sharey(group[0])
+            if group:
+                group[0].autoscale(axis="y")
     for axis in axes[-1]:
         axis.set_xlabel("timesteps")
     # One legend per column, below the panels: every row draws the same series, and nothing covers a curve.
-    for column, extra in ((0, []), (1, ess_axes[:1])):
-        handles: list[Any] = []
-        labels: list[str] = []
-        for axis in [axes[0][column], *extra]:
-            h, lab = axis.get_legend_handles_labels()
-            handles, labels = handles + h, labels + lab
-        if handles:
-            axes[-1][column].legend(
-                handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncols=len(handles), fontsize="small"
-            )
+    legend_below(axes[-1][0], [axes[0][0]])
+    legend_below(axes[-1][1], [*next(iter(weight_axes.values()), [])[:1], *ess_axes[:1]])
+    return figure, runs
+
+
+def plot_runs(log_dir: Path, output: Path, share_y: bool = False) -> list[Path]:
+    """
+    :func:`risk_figure`, written to ``output``.
+
+    :param log_dir: a folder holding one or more runs
+    :param output: the PNG to write
+    :param share_y: as :func:`risk_figure`'s
+    :return: the runs drawn, in their order
+    """
+    figure, runs = risk_figure(log_dir, share_y)
     output.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(output, dpi=110)
     return runs

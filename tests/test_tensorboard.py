@@ -159,3 +159,40 @@ def test_plot_command_refuses_a_folder_without_event_files(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         plot.main([str(tmp_path / "empty")])
     assert info.value.code == 2 and "no TensorBoard event files" in capsys.readouterr().err
+
+
+def write_run(folder: Path, name: str, beta: float | None, weight: float | None) -> None:
+    """A run of fake scalars: the returns, train/beta where given, and weights about ``weight`` where given."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(folder / name))
+    for step in (100, 200, 300):
+        writer.add_scalar("rollout/ep_rew_mean", 20.0 + step / 100, step)
+        if beta is not None:
+            writer.add_scalar("train/beta", beta, step)
+        if weight is not None:
+            writer.add_scalar("train/weight_mean", weight * (1 + step / 1000), step)
+            writer.add_scalar("train/weight_ess", 8.0, step)
+    writer.close()
+
+
+def test_plot_sorts_runs_by_beta_shares_y_only_within_a_beta_and_draws_only_the_panels_a_run_has(tmp_path):
+    for name, beta, weight in (
+        ("beta_0.01_1", 0.01, 1e-3), ("beta_0.0_1", 0.0, 70.0), ("beta_-0.01_1", -0.01, -1e-3), ("rsdqn_1", -0.5, None),
+        ("named_-0.2_1", None, 0.5), ("beta_-0.01_2", -0.01, -2e-3),
+    ):  # fmt: skip
+        write_run(tmp_path, name, beta, weight)
+    figure, runs = plot.risk_figure(tmp_path, share_y=True)
+    names = ["rsdqn_1", "named_-0.2_1", "beta_-0.01_1", "beta_-0.01_2", "beta_0.0_1", "beta_0.01_1"]  # by number
+    assert [run.name for run in runs] == names
+    rows = [figure.axes[2 * row : 2 * row + 2] for row in range(len(runs))]
+    returns, weights = [row[0] for row in rows], [row[1] for row in rows]
+    assert not weights[0].axison and all(axis.axison for axis in weights[1:])  # RSDQN's row: no weights panel
+    shared = weights[1].get_shared_y_axes()
+    assert shared.joined(weights[2], weights[3])  # two runs at beta -0.01: one scale
+    assert not any(shared.joined(weights[i], weights[j]) for i, j in ((1, 2), (2, 4), (4, 5), (2, 5)))  # betas apart
+    assert all(returns[0].get_shared_y_axes().joined(returns[0], axis) for axis in returns[1:])
+    assert weights[5].get_ylim()[1] < 0.01 and weights[4].get_ylim()[0] > 50  # neither flattened against the other
+    assert "(return)" in weights[4].get_ylabel() and "beta * exp" in weights[2].get_ylabel()
+    alone, _ = plot.risk_figure(tmp_path, share_y=False)
+    assert not alone.axes[2].get_shared_y_axes().joined(alone.axes[2], alone.axes[4])
