@@ -65,27 +65,48 @@ def test_the_default_layout_switches_route_at_a_known_beta():
     assert -0.1317 < low < high < -0.1315
 
 
-def test_the_value_of_a_stochastic_policy_matches_its_sampled_returns():
-    env = SlipperyGridEnv(TINY, slip=0.2, max_steps=10_000)
-    rng = np.random.default_rng(0)
-    beta = -0.3
-    probabilities = 0.5 * rng.dirichlet(np.ones(4), size=env.n_cells) + 0.5 * np.eye(4)[grid_dp.solve(env, beta)[1]]
-    value = grid_dp.policy_value(env, probabilities, beta)[env.start]
-    deterministic = np.argmax(probabilities, axis=1)
-    one_hot = np.eye(4)[deterministic]
-    np.testing.assert_allclose(grid_dp.policy_value(env, one_hot, beta), grid_dp.policy_value(env, deterministic, beta))
-    env.reset(seed=0)
-    returns = []
-    for _ in range(20_000):
+def sampled_returns(env: SlipperyGridEnv, probabilities: np.ndarray, episodes: int, rng: np.random.Generator) -> np.ndarray:
+    """The returns of ``episodes`` episodes of the stochastic policy ``probabilities[cell]`` on ``env``."""
+    env.reset(seed=int(rng.integers(2**31)))
+    returns = np.empty(episodes)
+    for episode in range(episodes):
         env.reset()
         total, done = 0.0, False
         while not done:
             _, reward, terminated, truncated, _ = env.step(rng.choice(4, p=probabilities[env.cell]))
             total, done = total + reward, terminated or truncated
-        returns.append(total)
-    sampled = np.log(np.mean(np.exp(beta * np.array(returns)))) / beta
-    assert sampled == pytest.approx(value, abs=0.15)
-    assert value < float(np.mean(returns)) - 0.1  # risk aversion: below the mean
+        returns[episode] = total
+    return returns
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_value_of_a_stochastic_policy_matches_its_sampled_returns(seed):
+    env = SlipperyGridEnv(TINY, slip=0.2, max_steps=10_000)
+    rng = np.random.default_rng(seed)
+    beta, episodes = -0.1, 6000
+    probabilities = 0.5 * rng.dirichlet(np.ones(4), size=env.n_cells) + 0.5 * np.eye(4)[grid_dp.solve(env, beta)[1]]
+    value, mean, second, fourth = (grid_dp.policy_value(env, probabilities, k * beta)[env.start] for k in (1, 0, 2, 4))
+    # exp(beta R)'s 2nd and 4th moments are finite (exp(2 beta V_2beta), exp(4 beta V_4beta)): the sampled certainty
+    # equivalent has a finite variance, and so has its own estimate of it. (At beta = -0.3 neither is: the test used
+    # to pass at one seed by luck.)
+    assert np.isfinite(second) and np.isfinite(fourth)
+    deterministic = np.argmax(probabilities, axis=1)
+    one_hot = np.eye(4)[deterministic]
+    np.testing.assert_allclose(grid_dp.policy_value(env, one_hot, beta), grid_dp.policy_value(env, deterministic, beta))
+    returns = sampled_returns(env, probabilities, episodes, rng)
+    shift = float(returns.max())  # exp(beta (R - max R)) <= 1 (beta < 0: >= 1; in range either way here)
+    weights = np.exp(beta * (returns - shift))
+    sampled = shift + np.log(weights.mean()) / beta
+    # The delta method: the certainty equivalent's standard error is std(w) / (sqrt(n) |beta| mean(w)), from the sample;
+    # the DP's moments give it exactly, and the sample's estimate is within a factor 1.5 of that.
+    standard_error = weights.std() / (np.sqrt(episodes) * abs(beta) * weights.mean())
+    exact = np.sqrt(np.exp(2 * beta * second) - np.exp(2 * beta * value)) / (
+        np.sqrt(episodes) * abs(beta) * np.exp(beta * value)
+    )
+    assert exact / 1.5 < standard_error < 1.5 * exact
+    assert abs(sampled - value) < 4 * standard_error
+    assert abs(returns.mean() - mean) < 4 * returns.std() / np.sqrt(episodes)  # the DP at beta = 0 is the mean
+    assert value < mean - 1.0  # risk aversion: below the mean (-9.7 against -7.8 at seed 0)
 
 
 def test_the_truncated_value_approaches_the_untruncated_one_and_counts_only_its_steps():
