@@ -1,18 +1,21 @@
 """
 SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's, RSDQN in
-DQN's, RSSAC in SAC's, at two betas each. Opt-in and slow (several minutes), outside the test
+DQN's, RSSAC in SAC's, at two betas each. Every test file of SB3's sdist by default: the plugin keeps the tests that
+build the parent, so a file that never builds it runs nothing. Opt-in and slow (about 8 minutes), outside the test
 suite: ``make sb3-tests``.
 
     python tests/sb3_suite.py [--algos rsreinforce rsppo] [--betas -0.01 0] [--files test_sde.py ...] [--json out.json]
 
-It downloads the sdist of the installed SB3 from the registry (``pip download --no-deps --no-binary :all:
-stable-baselines3==VERSION``, which carries the tests), runs the chosen test files with ``tests/sb3_suite_plugin.py``
+It needs ``pip install ale-py`` beside the dev extra (test_utils.py imports it). It downloads the sdist of the
+installed SB3 from the registry (``pip download --no-deps --no-binary :all: stable-baselines3==VERSION``, which
+carries the tests), runs the chosen test files with ``tests/sb3_suite_plugin.py``
 (which rebinds the parent's name to ours, and keeps only the tests that build it), and prints the counts per
 algorithm and beta, and every failure. Exit code 1 if a test fails that is not one of ``EXPECTED``: the known
-differences of an algorithm that learns from whole episodes.
+differences, each with its reason.
 """
 
 import argparse
+import importlib.util
 import json
 import os
 import re
@@ -24,10 +27,9 @@ from importlib import metadata
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-FILES = (
-    "test_save_load.py", "test_callbacks.py", "test_predict.py", "test_spaces.py", "test_dict_env.py", "test_sde.py",
-    "test_logger.py", "test_vec_normalize.py",
-)  # fmt: skip
+NOT_AN_IMAGE = "test_cnn.py::test_image_like_input"
+"""A CnnPolicy on observations that are not images: ours raise a ValueError at construction that names the fix
+(``check_policy_observations``), where SB3's NatureCNN fails an assert; the test expects the AssertionError."""
 EXPECTED = {
     "rsreinforce": {
         # learn(n) ends with whole episodes, so num_timesteps passes n (SB3 expects n exactly, or n + n_steps)
@@ -37,13 +39,35 @@ EXPECTED = {
         # DummyMultidimensionalAction's episodes never end: a Monte Carlo gradient needs complete episodes, and
         # RSReinforce says so in one line after episode_step_cap steps (SB3's on-policy algorithms bootstrap)
         "test_spaces.py::test_action_spaces",
+        NOT_AN_IMAGE,
+        # GAE's advantages and the value bootstrapped at a timeout: RSReinforce has neither (Monte Carlo returns of
+        # whole episodes; its buffer's `advantages` are the exponential weights)
+        "test_gae.py::test_gae_computation",
+        "test_gae.py::test_infinite_horizon",
+        # the rollout buffer must hold whole episodes: a plain RolloutBuffer is refused with a TypeError naming
+        # EpisodeRolloutBuffer
+        "test_buffers.py::test_custom_rollout_buffer",
+        # budgets sized for A2C's bootstrapped update every 5 steps: 1200 steps are 12 episodes of 100 steps, one
+        # RSReinforce update (n_episodes=10); with 10 times the budget the Box case reaches 100 (threshold 90)
+        "test_identity.py::test_discrete",
+        "test_identity.py::test_continuous",
     },
-    "rsppo": set(),
+    "rsppo": {
+        # SB3's warning names the class (self.__class__.__name__): "run RSPPO on the GPU", where the test matches
+        # "run PPO on the GPU"; the rest of the test passes with the name changed
+        "test_run.py::test_ppo_warnings",
+        NOT_AN_IMAGE,
+    },
     "rsdqn": {
         # reads the run folder DQN_1; ours is RSDQN_1 (learn's tb_log_name, as RSPPO's is RSPPO_1)
         "test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep",
+        # one seed's success rate (> 0.9 after 1500 steps), which DQN itself reaches at seed 0 only: at seeds 0 to 3,
+        # DQN 0.92, 0.62, 0.14, 0.72 (mean 0.60) and RSDQN at beta -0.01 0.44, 0.96, 0.84, 0.72 (mean 0.74);
+        # at beta 0 RSDQN is DQN and passes
+        "test_her.py::test_performance_her",
+        NOT_AN_IMAGE,
     },
-    "rssac": set(),
+    "rssac": {NOT_AN_IMAGE},
 }
 """Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
 
@@ -77,19 +101,27 @@ def run(tests: Path, files: list[str], algo: str, beta: float) -> dict:
     return {"algo": algo, "beta": beta, **counts, "failed_tests": failed, "tail": result.stdout.strip().splitlines()[-1]}
 
 
+NEEDED = {"ale_py": "ale-py", "pandas": "pandas", "matplotlib": "matplotlib"}
+"""What SB3's test files import beyond our dev extra (``ale_py``: test_utils.py's Atari envs), by module and package."""
+
+
 def main() -> None:
+    missing = [package for module, package in NEEDED.items() if importlib.util.find_spec(module) is None]
+    if missing:
+        sys.exit(f"tests/sb3_suite.py: error: SB3's tests import what is not installed: pip install {' '.join(missing)}")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", choices=sorted(EXPECTED), default=sorted(EXPECTED))
     parser.add_argument("--betas", nargs="+", type=float, default=[-0.01, 0.0])
-    parser.add_argument("--files", nargs="+", default=list(FILES), help="SB3's test files to run")
+    parser.add_argument("--files", nargs="+", default=None, help="SB3's test files to run (default: every one)")
     parser.add_argument("--json", type=Path, default=None, help="write the counts and failures here")
     args = parser.parse_args()
     results = []
     with tempfile.TemporaryDirectory(prefix="sb3-tests-") as folder:
         tests = sb3_tests(Path(folder))
+        files = args.files or sorted(path.name for path in tests.glob("test_*.py"))
         for algo in args.algos:
             for beta in args.betas:
-                results.append(run(tests, args.files, algo, beta))
+                results.append(run(tests, files, algo, beta))
                 row = results[-1]
                 print(f"{algo} at beta {beta:g}: {row['tail']}", flush=True)
     unexpected = []
