@@ -253,24 +253,25 @@ def summary_markdown(summary: dict[str, Any], switch: float) -> str:
     """
 
     def cell(metric: dict[str, float], digits: int = 2) -> str:
-        return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f}, {metric['ci_high']:.{digits}f}]"
+        # a no-break space inside the interval: a narrow cell wraps before it, as "value / [low, high]", not inside it
+        return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f},\u00a0{metric['ci_high']:.{digits}f}]"
 
     lines = [
         f"DP switch: the optimal route is short above beta = {switch:.4f} and safe below.",
-        "IQM over seeds [95% bootstrap interval]. Regret: the DP optimum's certainty equivalent minus the trained",
-        f"policy's, exact, at the run's beta. Mean, CVaR_{CVAR_ALPHA:g} and hazard rate: {EVAL_EPISODES} episodes with"
-        " sampled actions. P(up) at the start: the trained policy's probability of the safe route's first move",
-        "(median over seeds).",
+        "IQM over seeds [95% bootstrap interval]. On the DP's route: the seeds whose learned route is the DP's (named).",
+        "Regret: the DP optimum's certainty equivalent minus the trained policy's, exact, at the run's beta.",
+        f"Mean, CVaR_{CVAR_ALPHA:g} and hazard rate: {EVAL_EPISODES} episodes with sampled actions.",
+        "P(up) at the start: the trained policy's probability of the safe route's first move (median over seeds).",
         "",
-        "| arm | beta | DP route | learned routes (short/safe/other) | matches DP | regret (CE) | mean | CVaR_0.1 |"
-        " hazard rate | P(up) at the start |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| arm | beta | on the DP's route | routes short/safe/other | regret (CE) | mean | CVaR_0.1 | hazard rate |"
+        " P(up) at the start |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in summary.values():
         routes = "/".join(str(row["routes"][name]) for name in ("short", "safe", "other"))
         lines.append(
-            f"| {row['arm']} | {row['beta']:g} | {row['dp_route']} | {routes} | {row['matches_dp']}/{row['seeds']} |"
-            f" {cell(row['regret'])} | {cell(row['mean'])} | {cell(row['cvar'])} | {cell(row['hazard_rate'], 3)} |"
+            f"| {row['arm']} | {row['beta']:g} | {row['matches_dp']}/{row['seeds']}\u00a0({row['dp_route']}) | {routes} |"
+            f" {cell(row['regret'])} | {cell(row['mean'], 1)} | {cell(row['cvar'], 1)} | {cell(row['hazard_rate'], 3)} |"
             f" {row['p_up_at_start']:.3f} |"
         )
     return "\n".join(lines) + "\n"
