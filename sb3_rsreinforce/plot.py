@@ -7,7 +7,8 @@ One row per run (every folder under LOGDIR that holds event files), sorted by be
 equivalent, CVaR, min) and, where the run logged them, the weight diagnostics (mean and std; the effective sample size
 on its own axis), against timesteps. ``--share-y`` puts every run's returns on one scale, and every effective sample
 size, to compare runs (betas) by eye; the weights share a scale only between runs of the same beta (their size is
-beta's). The event files are read with TensorBoard's own EventAccumulator. Needs Matplotlib: ``pip install "sb3-rsreinforce[plot]"``.
+beta's). The event files are read with TensorBoard's own EventAccumulator. Needs Matplotlib:
+``pip install "sb3-rsreinforce[plot]"``.
 """
 
 import argparse
@@ -135,7 +136,8 @@ def risk_figure(log_dir: Path, share_y: bool = False) -> tuple["Figure", list[Pa
         if not any(tag in scalars[run] for tag in (*WEIGHT_TAGS, ESS_TAG)):
             weights_axis.set_axis_off()  # nothing to draw: no empty panel
             continue
-        weight_axes.setdefault(betas[run] if betas[run] is not None else names[run], []).append(weights_axis)
+        beta = betas[run]
+        weight_axes.setdefault(names[run] if beta is None else beta, []).append(weights_axis)
         ess_axes += draw_weights(weights_axis, names[run], scalars[run], weight_units(betas[run]))
     if share_y:
         for group in ([row[0] for row in axes], *weight_axes.values(), ess_axes):

@@ -34,9 +34,7 @@ def test_a_tiny_sweep_writes_its_outputs_and_resumes(tmp_path, capsys):
         returns = np.array(record["returns"])
         assert record["cvar"] == pytest.approx(np.sort(returns)[: int(0.1 * len(returns))].mean())
         assert 0 < record["hazard_rate"] < 1 and (returns <= -16).mean() >= record["hazard_rate"] - 1e-12
-    assert (tmp_path / "risky_path.png").stat().st_size > 0 and "(safe) |" in (
-        tmp_path / "summary.md"
-    ).read_text()
+    assert (tmp_path / "risky_path.png").stat().st_size > 0 and "(safe) |" in (tmp_path / "summary.md").read_text()
     cli.main([*command, "--timesteps", "1500", "--workers", "1", "--out", str(tmp_path)])
     assert "2 of 2 runs already finished" in capsys.readouterr().out
 

@@ -363,7 +363,8 @@ def test_risk_eval_names_a_misspelled_env_and_the_closest_registered_one(tmp_pat
     with pytest.raises(SystemExit) as info:
         zoo.main(["risk-eval", "--algo", "rsppo", "--env", "Acrobat-v1", "-f", str(tmp_path)])
     last = capsys.readouterr().err.strip().splitlines()[-1]
-    assert info.value.code == 2 and last.endswith("--env Acrobat-v1: no such env in gymnasium's registry; did you mean Acrobot-v1?")
+    assert info.value.code == 2
+    assert last.endswith("--env Acrobat-v1: no such env in gymnasium's registry; did you mean Acrobot-v1?")
 
 
 def test_monitored_steps_counts_the_finished_episodes_of_every_monitor_file(tmp_path):
