@@ -1,5 +1,6 @@
 """Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN and RSSAC, for Stable-Baselines3."""
 
+import sb3_rsreinforce.envs  # noqa: F401  # registers OptimalExecution-v0 with gymnasium
 from sb3_rsreinforce.common.vec_env import GymnasiumVecEnv, make_gymnasium_vec_env
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
