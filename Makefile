@@ -29,7 +29,7 @@ doc:
 doc-screenshots:
 	python docs/screenshots.py
 
-# opt-in, slow (8 min; pip install ale-py): every SB3 test file with RSReinforce, RSPPO, RSDQN and RSSAC in A2C's, PPO's, DQN's and SAC's places
+# opt-in, slow (12 min; pip install ale-py): every SB3 test file with RSReinforce, RSPPO, RSDQN, RSSAC and RSTD3 in their parents' places
 sb3-tests:
 	python tests/sb3_suite.py
 

@@ -1,4 +1,4 @@
-"""Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN and RSSAC, for Stable-Baselines3."""
+"""Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN, RSSAC and RSTD3, for Stable-Baselines3."""
 
 import sb3_rsreinforce.envs  # noqa: F401  # registers OptimalExecution-v0 with gymnasium
 from sb3_rsreinforce.common.vec_env import GymnasiumVecEnv, make_gymnasium_vec_env
@@ -6,6 +6,7 @@ from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce
 from sb3_rsreinforce.rssac import RSSAC
+from sb3_rsreinforce.rstd3 import RSTD3
 
 __version__ = "0.2.0"
 
@@ -13,6 +14,7 @@ __all__ = [
     "RSDQN",
     "RSPPO",
     "RSSAC",
+    "RSTD3",
     "CnnPolicy",
     "GymnasiumVecEnv",
     "MlpPolicy",

@@ -25,7 +25,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3 import SAC
+from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
@@ -35,7 +35,7 @@ from sb3_rsreinforce.common.risk import BETA_TARGETS, propose_betas
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
-QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error", "rssac": "td_error"}
+QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error", "rssac": "td_error", "rstd3": "td_error"}
 """What beta multiplies in each member's exponential, as :func:`pilot_samples` names it."""
 PILOT_SAMPLES = 10_000
 """How many advantages or TD errors are kept: the last rollouts' (at least this many), or this many transitions of an
@@ -77,12 +77,33 @@ def replay_sample(model: OffPolicyAlgorithm) -> ReplayBufferSamples:
     return buffer.sample(min(PILOT_SAMPLES, buffer.size()), env=model._vec_normalize_env)
 
 
+def twin_critic_errors(model: SAC | TD3, data: ReplayBufferSamples) -> np.ndarray:
+    """
+    The TD errors of both critics of SAC (RSSAC) or TD3 (RSTD3) against their parent's target: SAC's soft target with
+    one next action sampled from the policy, TD3's with its clipped smoothing noise on the target actor's action.
+    """
+    with th.no_grad():
+        if isinstance(model, SAC):
+            next_actions, next_log_prob = model.actor.action_log_prob(data.next_observations)
+            ent_coef = th.exp(model.log_ent_coef) if model.log_ent_coef is not None else model.ent_coef_tensor
+            bonus = -ent_coef * next_log_prob.reshape(-1, 1)
+        else:
+            noise = data.actions.clone().normal_(0, model.target_policy_noise)
+            noise = noise.clamp(-model.target_noise_clip, model.target_noise_clip)
+            next_actions = (model.actor_target(data.next_observations) + noise).clamp(-1, 1)
+            bonus = th.zeros_like(data.rewards)
+        next_q = th.cat(model.critic_target(data.next_observations, next_actions), dim=1).min(dim=1, keepdim=True)[0]
+        targets = data.rewards + (1 - data.dones) * model.gamma * (next_q + bonus)
+        errors = targets - th.cat(model.critic(data.observations, data.actions), dim=1)
+    return errors.cpu().numpy().reshape(-1).astype(np.float64)
+
+
 def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = None) -> tuple[str, np.ndarray]:
     """
     What beta multiplies, from a risk-neutral model after its pilot run (``learn``): the last 100 episode returns of
     RSReinforce (its Monitor's), the GAE advantages of PPO, A2C or RSPPO (those ``advantages`` kept, else the last
-    rollout's), or the TD errors of RSDQN, or of SAC and RSSAC (both critics, SAC's soft target with one sampled next
-    action), on ``PILOT_SAMPLES`` transitions of its replay buffer.
+    rollout's), or the TD errors of RSDQN, or of SAC, RSSAC, TD3 and RSTD3 (both critics, :func:`twin_critic_errors`),
+    on ``PILOT_SAMPLES`` transitions of its replay buffer.
 
     :param model: the pilot, at ``beta == 0`` (or an SB3 on-policy parent), after ``learn``
     :param advantages: the callback that was passed to the on-policy pilot's ``learn``
@@ -108,19 +129,11 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
             q_values = th.gather(model.q_net(data.observations), dim=1, index=data.actions.long())
             errors = model.td_targets(data) - q_values
         return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
-    if isinstance(model, SAC):
-        data = replay_sample(model)
-        with th.no_grad():  # SAC's soft target with one next action, against both critics (RSSAC's LinEx errors)
-            next_actions, next_log_prob = model.actor.action_log_prob(data.next_observations)
-            next_q = th.cat(model.critic_target(data.next_observations, next_actions), dim=1).min(dim=1, keepdim=True)[0]
-            ent_coef = th.exp(model.log_ent_coef) if model.log_ent_coef is not None else model.ent_coef_tensor
-            soft = next_q - ent_coef * next_log_prob.reshape(-1, 1)
-            targets = data.rewards + (1 - data.dones) * model.gamma * soft
-            errors = targets - th.cat(model.critic(data.observations, data.actions), dim=1)
-        return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
+    if isinstance(model, SAC | TD3):
+        return "td_error", twin_critic_errors(model, replay_sample(model))
     kind = type(model).__name__
     raise TypeError(
-        f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC or RSSAC, got {kind}"
+        f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC, RSSAC, TD3 or RSTD3, got {kind}"
     )
 
 

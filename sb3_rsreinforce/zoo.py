@@ -1,6 +1,6 @@
 """
-RSReinforce, RSPPO, RSDQN and RSSAC as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo``, ``rsdqn`` and
-``rssac``.
+RSReinforce, RSPPO, RSDQN, RSSAC and RSTD3 as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo``,
+``rsdqn``, ``rssac`` and ``rstd3``.
 
 rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
 hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
@@ -17,9 +17,9 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     rsreinforce-zoo train --algo rsppo --env CartPole-v1 -f logs --vec-env gymnasium   # gymnasium's vector env
     python -m sb3_rsreinforce.zoo train ...
 
-Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``
-or ``rssac.yml`` (package data). ``train`` and ``enjoy`` run with one torch thread unless ``--num-threads`` is given.
-A ``train`` that fails before a model is saved removes the experiment folder it created.
+Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``,
+``rssac.yml`` or ``rstd3.yml`` (package data). ``train`` and ``enjoy`` run with one torch thread unless
+``--num-threads`` is given. A ``train`` that fails before a model is saved removes the experiment folder it created.
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
@@ -46,13 +46,16 @@ from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
 from sb3_rsreinforce.rssac import RSSAC
+from sb3_rsreinforce.rstd3 import RSTD3
 
 if TYPE_CHECKING:  # optuna comes with the zoo extra; config_path() must work without it
     import optuna
 
 ALGO = "rsreinforce"
 """The default ``--algo``."""
-CONFIG_FILES = {ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml"}
+CONFIG_FILES = {
+    ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml", "rstd3": "rstd3.yml",
+}  # fmt: skip
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
 NUM_THREADS = 1
@@ -176,6 +179,21 @@ def sample_rssac_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
     return with_beta(trial, lambda: sample_sac_params(trial, n_actions, n_envs, additional_args))
 
 
+def sample_rstd3_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """
+    Optuna sampler for RSTD3: rl_zoo3's TD3 sampler, plus beta (:func:`with_beta`).
+
+    :param trial: the Optuna trial
+    :param n_actions: passed on to rl_zoo3's TD3 sampler
+    :param n_envs: passed on to rl_zoo3's TD3 sampler
+    :param additional_args: passed on to rl_zoo3's TD3 sampler
+    :return: RSTD3 keyword arguments
+    """
+    from rl_zoo3.hyperparams_opt import sample_td3_params
+
+    return with_beta(trial, lambda: sample_td3_params(trial, n_actions, n_envs, additional_args))
+
+
 def converted_with_beta(convert: Callable[[dict[str, Any]], dict[str, Any]], sampled_params: dict[str, Any]) -> dict[str, Any]:
     """The parent's converter (``convert``) on a trial's parameters other than beta's, plus beta (:func:`with_beta`)."""
     parent_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
@@ -184,7 +202,7 @@ def converted_with_beta(convert: Callable[[dict[str, Any]], dict[str, Any]], sam
 
 def convert_off_policy_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
-    Turn a trial's raw parameters into RSDQN or RSSAC keyword arguments (rl_zoo3 uses this for ``--trial-id``):
+    Turn a trial's raw parameters into RSDQN, RSSAC or RSTD3 keyword arguments (rl_zoo3 uses this for ``--trial-id``):
     rl_zoo3's off-policy converter, plus beta.
 
     :param sampled_params: ``trial.params``
@@ -227,25 +245,27 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
 
 def register() -> None:
     """
-    Add ``rsreinforce``, ``rsppo``, ``rsdqn`` and ``rssac`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
+    Add ``rsreinforce``, ``rsppo``, ``rsdqn``, ``rssac`` and ``rstd3`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
     ``HYPERPARAMS_CONVERTER``, in place, in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import
     them by name).
     """
     for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
         importlib.import_module(name)
     entries: dict[str, dict[str, Any]] = {
-        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC},
+        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3},
         "HYPERPARAMS_SAMPLER": {
             ALGO: sample_rsreinforce_params,
             "rsppo": sample_rsppo_params,
             "rsdqn": sample_rsdqn_params,
             "rssac": sample_rssac_params,
+            "rstd3": sample_rstd3_params,
         },
         "HYPERPARAMS_CONVERTER": {
             ALGO: convert_rsreinforce_params,
             "rsppo": convert_rsppo_params,
             "rsdqn": convert_off_policy_params,
             "rssac": convert_off_policy_params,
+            "rstd3": convert_off_policy_params,
         },
     }
     for module_name, module in list(sys.modules.items()):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3 import DQN, PPO, SAC, TD3
 
 from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
 from sb3_rsreinforce.beta_choice import RolloutAdvantages, choose_beta, pilot_samples
@@ -87,11 +87,30 @@ def test_a_sac_pilot_measures_both_critics_td_errors_against_sacs_soft_target(mo
         choose_beta(RSSAC("MlpPolicy", "Pendulum-v1", beta=-0.1, device="cpu"), 100)
 
 
+def test_a_td3_pilot_measures_both_critics_td_errors_against_td3s_smoothed_target(monkeypatch):
+    model = TD3("MlpPolicy", "Pendulum-v1", learning_starts=50, buffer_size=1000, seed=0, device="cpu")
+    model.learn(100)
+    quantity, errors = pilot_samples(model)
+    assert quantity == "td_error" and errors.shape == (2 * model.replay_buffer.size(),)  # both critics
+    th.manual_seed(1)
+    data = model.replay_buffer.sample(1)
+    th.manual_seed(2)
+    with th.no_grad():  # by hand at one transition: the target actor's action plus TD3's clipped noise
+        noise = data.actions.clone().normal_(0, model.target_policy_noise).clamp(-0.5, 0.5)
+        next_action = (model.actor_target(data.next_observations) + noise).clamp(-1, 1)
+        q1, q2 = (float(q) for q in model.critic_target(data.next_observations, next_action))
+        target = float(data.rewards) + (1 - float(data.dones)) * model.gamma * min(q1, q2)
+        expected = [target - float(q) for q in model.critic(data.observations, data.actions)]
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda n, env=None: data)
+    th.manual_seed(2)  # the same noise
+    np.testing.assert_allclose(pilot_samples(model)[1], expected, rtol=1e-6, atol=1e-6)
+
+
 def test_a_pilot_must_be_risk_neutral_and_of_a_known_family():
     with pytest.raises(ValueError, match=r"risk-neutral \(beta 0.*got beta=-0.01"):
         choose_beta(RSPPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, beta=-0.01, device="cpu"), 64)
-    with pytest.raises(TypeError, match=r"pilot_samples takes RSReinforce, an on-policy actor-critic .* got TD3"):
-        choose_beta(TD3("MlpPolicy", "Pendulum-v1", learning_starts=10, device="cpu"), 20)
+    with pytest.raises(TypeError, match=r"pilot_samples takes RSReinforce, an on-policy actor-critic .* got DQN"):
+        choose_beta(DQN("MlpPolicy", "CartPole-v1", learning_starts=10, device="cpu"), 20)  # DQN's is RSDQN at beta 0
     with pytest.raises(ValueError, match="has not collected a rollout"):
         pilot_samples(PPO("MlpPolicy", "CartPole-v1", device="cpu"))
     with pytest.raises(ValueError, match="targets must be positive"):  # before any pilot step

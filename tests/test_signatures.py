@@ -3,11 +3,11 @@
 import inspect
 
 import pytest
-from stable_baselines3 import DQN, PPO, SAC
+from stable_baselines3 import DQN, PPO, SAC, TD3
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSTD3
 
-SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC)]
+SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3)]
 """Every (risk-sensitive member, SB3 parent) pair."""
 
 

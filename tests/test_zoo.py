@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
+from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -216,18 +216,43 @@ def test_rssac_sampler_and_converter():
     RSSAC("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
 
 
+def test_rstd3_sampler_and_converter():
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    td3 = {"one_minus_gamma": 0.02, "learning_rate": 1e-3, "batch_size_pow": 6, "train_freq": 4, "tau": 0.01}
+    td3 |= {"noise_type": "normal", "noise_std": 0.2, "net_arch": "small"}
+    trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **td3})
+    params = zoo.sample_rstd3_params(trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.98) and params["batch_size"] == 64
+    assert isinstance(params["action_noise"], NormalActionNoise) and params["gradient_steps"] == 4
+    converted = zoo.convert_off_policy_params(trial.params)  # what --trial-id trains: rl_zoo3 builds the noise from these
+    assert (converted.pop("noise_type"), converted.pop("noise_std")) == ("normal", 0.2)
+    assert converted == {key: value for key, value in params.items() if key != "action_noise"}
+    RSTD3("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
+
+
+CONTINUOUS = [
+    (algo, env_id)
+    for algo in ("rssac", "rstd3")
+    for env_id in yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", list(yaml.safe_load((ROOT / "zoo_configs" / "rssac.yml").read_text())))
-def test_every_rssac_entry_builds_an_rssac_model_through_the_zoo_from_the_shipped_config(env_id, tmp_path, monkeypatch):
+@pytest.mark.parametrize(("algo", "env_id"), CONTINUOUS)
+def test_every_rssac_and_rstd3_entry_builds_its_model_through_the_zoo_from_the_shipped_config(
+    algo, env_id, tmp_path, monkeypatch
+):
     import rl_zoo3.exp_manager
 
     built = {}
     monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
-    zoo.main(["train", "--algo", "rssac", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
-    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rssac.yml").read_text())[env_id]
-    sac_entry = yaml.safe_load((Path(rl_zoo3.exp_manager.__file__).parent / "hyperparams" / "sac.yml").read_text())[env_id]
-    assert type(model) is RSSAC and model.beta == entry["beta"] and model.beta < 0
-    assert {key: value for key, value in entry.items() if key != "beta"} == sac_entry  # rl_zoo3's settings, plus beta
+    zoo.main(["train", "--algo", algo, "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())[env_id]
+    parent = algo.removeprefix("rs")
+    parent_entry = yaml.safe_load((Path(rl_zoo3.exp_manager.__file__).parent / "hyperparams" / f"{parent}.yml").read_text())
+    assert type(model) is {"rssac": RSSAC, "rstd3": RSTD3}[algo] and model.beta == entry["beta"] and model.beta < 0
+    assert {key: value for key, value in entry.items() if key != "beta"} == parent_entry[env_id]  # rl_zoo3's, plus beta
     assert (model.gamma, model.batch_size) == (entry.get("gamma", 0.99), entry.get("batch_size", 256))
 
 

@@ -1,0 +1,239 @@
+"""RSTD3: TD3 for the entropic criterion, its twin Q-networks fitted by the LinEx loss."""
+
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3 import TD3
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TD3Policy
+
+from sb3_rsreinforce.common.base import CheckedInputs
+from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
+from sb3_rsreinforce.common.entropic import critic_loss
+from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+from sb3_rsreinforce.common.risk_logging import RiskLogging
+
+SelfRSTD3 = TypeVar("SelfRSTD3", bound="RSTD3")
+
+
+class RSTD3(CheckedInputs, RiskLogging, TD3):
+    """
+    Risk-sensitive Twin Delayed DDPG: TD3 for the entropic criterion, in certainty-equivalent units,
+    ``Q(s, a) = (1/beta) log E[exp(beta (r + gamma Q(s', mu(s'))))]``, the expectation over the next state.
+
+    TD3's target ``y = r + gamma min_i Q_target_i(s', mu_target(s') + eps)``, with its clipped smoothing noise
+    ``eps``, is kept; each of the twin Q-networks is fitted to it by the LinEx loss ``2 (exp(beta u) - 1 - beta u) /
+    beta^2`` (``u = y - Q_i(s, a)``, in float64) in place of TD3's MSE, summed over the critics as TD3 sums its MSEs.
+    In expectation the LinEx loss is smallest at the certainty equivalent of the target, so the fixed point is the
+    entropic Bellman equation of the deterministic policy; the smoothing noise sits inside it, as SAC's action noise
+    sits inside RSSAC's.
+
+    The actor is TD3's: it maximises ``Q_1(s, mu(s))``. For a deterministic policy ``V(s) = Q(s, mu(s))`` exactly, so
+    with the LinEx critic the actor's objective is the entropic value itself, with no entropy argument (RSSAC needs
+    one). ``beta == 0`` is TD3 exactly (TD3's own ``train``).
+
+    Overflow of ``exp(beta u)``, or a critic gradient whose square overflows float32, raises
+    :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN; nothing is clipped.
+
+    Every parameter but ``beta`` and ``cvar_alpha`` is TD3's, in TD3's order, so a positional call means what it means
+    for TD3 (see SB3's TD3 for its paper and code). Those two are keyword-only.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: learning rate for adam optimizer, the same for all networks (Q-Values, Actor),
+        it can be a function of the current progress remaining (from 1 to 0)
+    :param buffer_size: size of the replay buffer
+    :param learning_starts: how many steps of the model to collect transitions for before learning starts
+    :param batch_size: Minibatch size for each gradient update
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1)
+    :param gamma: the discount factor, in [0, 1]
+    :param train_freq: Update the model every ``train_freq`` steps. Alternatively pass a tuple of frequency and unit
+        like ``(5, "step")`` or ``(2, "episode")``.
+    :param gradient_steps: How many gradient steps to do after each rollout (-1: as many as environment steps)
+    :param action_noise: the action noise type (None by default), for hard exploration problems
+    :param replay_buffer_class: Replay buffer class to use (for instance ``HerReplayBuffer``).
+        If ``None``, it will be automatically selected.
+    :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
+    :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer at a cost of more complexity.
+    :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
+    :param policy_delay: the actor and the target networks are updated once every ``policy_delay`` critic updates
+    :param target_policy_noise: standard deviation of the Gaussian noise added to the target policy (smoothing)
+    :param target_noise_clip: limit of the absolute value of the target policy's smoothing noise
+    :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
+        the reported success rate, mean episode length, and mean reward over
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run.
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    :param beta: The risk parameter (keyword-only, as is ``cvar_alpha``): ``beta < 0`` is risk-averse, ``beta > 0``
+        risk-seeking, ``beta == 0`` is TD3. It multiplies TD errors in reward units: scale it with the rewards
+    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
+        in the statistics window, in (0, 1]
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+
+    def __init__(
+        self,
+        policy: str | type[TD3Policy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        policy_delay: int = 2,
+        target_policy_noise: float = 0.2,
+        target_noise_clip: float = 0.5,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+        *,
+        beta: float = -0.01,
+        cvar_alpha: float = 0.1,
+    ) -> None:
+        self.beta = check_real("beta", beta)
+        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
+        gamma = check_real("gamma", gamma, 0.0, 1.0)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+
+    def _setup_model(self) -> None:
+        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
+        super()._setup_model()
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """
+        TD3's update with the LinEx critic loss (TD3's own ``train`` at ``beta == 0``).
+
+        :param gradient_steps: how many gradient steps
+        :param batch_size: the minibatch size
+        """
+        if self.beta == 0:
+            super().train(gradient_steps, batch_size)
+            return
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_losses, critic_losses, norms = [], [], []
+
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+
+            # TD3's target: the target actor's action with clipped smoothing noise, the min of the twin target critics.
+            with th.no_grad():
+                noise = replay_data.actions.clone().data.normal_(0, self.target_policy_noise)
+                noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
+                next_actions = (self.actor_target(replay_data.next_observations) + noise).clamp(-1, 1)
+                next_q_values = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
+                next_q_values = th.min(next_q_values, dim=1, keepdim=True)[0]
+                target_q_values = replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
+
+            # The LinEx loss of each critic, whose minimiser is the certainty equivalent of the target, summed over the
+            # critics as TD3 sums its MSEs: the mean over the critics' columns times their number, in one pass.
+            current_q_values = th.cat(self.critic(replay_data.observations, replay_data.actions), dim=1)
+            loss = len(self.critic.q_networks) * critic_loss(target_q_values - current_q_values, self.beta)
+            critic_losses.append(loss.item())
+            self.critic.optimizer.zero_grad()
+            loss.backward()
+            norms.append(checked_critic_gradient_norm(self.critic.optimizer, self.beta))
+            self.critic.optimizer.step()
+
+            # TD3's delayed actor and targets: for a deterministic policy, Q_1(s, mu(s)) is the entropic value itself.
+            if self._n_updates % self.policy_delay == 0:
+                actor_loss = -self.critic.q1_forward(replay_data.observations, self.actor(replay_data.observations)).mean()
+                actor_losses.append(actor_loss.item())
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if actor_losses:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+        self.logger.record("train/grad_norm", np.mean(norms))
+        self.logger.record("train/beta", self.beta)
+
+    def risk_hparams(self) -> dict[str, Any]:
+        """:return: beta, the learning rate, the batch, gamma, tau and the target policy's smoothing"""
+        return {
+            "beta": self.beta,
+            "learning_rate": float(self.lr_schedule(1.0)),
+            "batch_size": self.batch_size,
+            "gamma": self.gamma,
+            "tau": self.tau,
+            "policy_delay": self.policy_delay,
+            "target_policy_noise": self.target_policy_noise,
+        }
+
+    def learn(
+        self: SelfRSTD3,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "RSTD3",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfRSTD3:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
