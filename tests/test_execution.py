@@ -133,3 +133,29 @@ def test_bad_problems_and_betas_are_one_clear_error():
         schedule_moments(np.ones(11), PROBLEM)
     with pytest.raises(ValueError, match="n_actions must be >= 2"):
         DiscreteOptimalExecutionEnv(n_actions=1)
+
+
+def test_the_execution_studys_summary_from_hand_made_records(tmp_path):
+    from sb3_rsreinforce.experiments.studies import execution
+
+    optimum = almgren_chriss_schedule(-1.5, PROBLEM) / PROBLEM.shares
+    best = optimal_certainty_equivalent(-1.5, PROBLEM)
+    twap = schedule_certainty_equivalent(twap_schedule(PROBLEM), -1.5, PROBLEM)
+    records = [
+        {"spec": {"member": "rstd3", "beta": -1.5, "seed": seed, "timesteps": 100}, "holdings": list(optimum),
+         "optimal_holdings": list(optimum), "largest_gap": gap, "certainty_equivalent": best - regret,
+         "optimal_certainty_equivalent": best, "twap_certainty_equivalent": twap, "regret": regret,
+         "regret_share": regret / (best - twap), "train_seconds": 36.0}
+        for seed, (gap, regret) in enumerate([(0.01, 0.003), (0.05, 0.03)])
+    ]  # fmt: skip
+    records.append({**records[0], "spec": {"member": "rstd3", "beta": 0.0, "seed": 0, "timesteps": 100}, "regret_share": None})
+    summary = execution.write_outputs(records, tmp_path)
+    cell = summary["rstd3__beta-1.5"]
+    assert cell["algorithm"] == "RSTD3" and cell["seeds"] == 2 and cell["train_hours"] == 0.02
+    assert cell["regret"]["iqm"] == pytest.approx(0.0165) and cell["regret_share"]["iqm"] == pytest.approx(
+        0.0165 / (best - twap)
+    )
+    assert summary["rstd3__beta+0"]["algorithm"] == "TD3" and summary["rstd3__beta+0"]["regret_share"] is None
+    markdown = (tmp_path / "summary.md").read_text()
+    assert "| TD3 | +0 | 1 |" in markdown and "| RSTD3 | -1.5 | 2 |" in markdown
+    assert (tmp_path / "execution.png").stat().st_size > 10_000 and (tmp_path / "summary.json").is_file()

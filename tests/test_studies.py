@@ -17,6 +17,7 @@ from sb3_rsreinforce.experiments.studies import (
     STUDIES,
     beta_choice,
     defaults,
+    execution,
     gaussian_choice,
     paper,
     risky_path,
@@ -44,6 +45,7 @@ COMMITTED = [
     (lunar_wind, "risk/lunar_wind", ("summary.md", "summary.json")),
     (paper, "performance/vector_reproduction", ("summary.md", "summary.json")),
     (robustness, "performance/vector_robustness", ("summary.md", "summary.json")),
+    (execution, "risk/execution", ("summary.md", "summary.json")),
 ]
 
 
@@ -54,6 +56,7 @@ FIGURES = {
     gaussian_choice: ("plot",),
     learning: ("plot",),
     lunar_wind: ("plot_wind_sweep",),
+    execution: ("plot",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
@@ -126,7 +129,7 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     parser = cli.build_parser(STUDIES)
     assert set(STUDIES) == {
         "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
-        "gaussian-choice", "lunar-wind", "beta-choice",
+        "gaussian-choice", "lunar-wind", "beta-choice", "execution",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
         args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])

@@ -12,6 +12,7 @@ from typing import Any, NamedTuple
 from sb3_rsreinforce.experiments.studies import (
     beta_choice,
     defaults,
+    execution,
     gaussian_choice,
     paper,
     risky_path,
@@ -56,5 +57,6 @@ STUDIES: dict[str, Command] = {
     "gaussian-choice": command(gaussian_choice),
     "lunar-wind": command(lunar_wind),
     "beta-choice": command(beta_choice),
+    "execution": command(execution),
 }
 """Every study by its command name."""
