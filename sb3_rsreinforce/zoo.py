@@ -33,8 +33,7 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-import contextlib
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -562,7 +561,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         rest += ["--num-threads", str(NUM_THREADS)]
     storage = _option_value(rest, "--storage")
     algo_folder = Path(_option_value(rest, "-f", "--log-folder") or "logs") / (algo or ALGO)
-    cleanup = removed_without_model(command, algo_folder) if command == "train" else contextlib.nullcontext()
+    cleanup = removed_without_model(command, algo_folder) if command == "train" else nullcontext()
     with cleanup, _one_line_errors(command), _one_line_storage_errors(command, storage):
         require_extra("zoo", "rl_zoo3", "optuna", feature="rsreinforce-zoo")
         _check_storage_driver(storage)

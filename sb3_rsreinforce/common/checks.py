@@ -151,10 +151,9 @@ def check_model_path(path: Any) -> None:
     raise FileNotFoundError(f"no saved model at {str(path)!r}{tried}: give the path of a file written by save()")
 
 
-def check_env_id(env_id: str, gym_packages: tuple[str, ...] = ()) -> str:
+def check_env_id(env_id: str) -> str:
     """
     :param env_id: a gymnasium env id, or ``module:id`` (gymnasium imports the module, which registers the id)
-    :param gym_packages: modules to import first (they register their envs), as rl_zoo3's ``--gym-packages``
     :return: ``env_id``, if gymnasium's registry holds it
     :raises ValueError: naming it and the closest registered id, as rl_zoo3's ``train`` does
     """
@@ -164,8 +163,8 @@ def check_env_id(env_id: str, gym_packages: tuple[str, ...] = ()) -> str:
     import gymnasium as gym
 
     module, _, name = env_id.rpartition(":")
-    for package in (*gym_packages, *([module] if module else [])):
-        importlib.import_module(package)
+    if module:
+        importlib.import_module(module)
     if name in gym.envs.registry:
         return env_id
     closest = difflib.get_close_matches(name, list(gym.envs.registry), n=1)

@@ -48,3 +48,11 @@ def bootstrap_band(curves: np.ndarray, seed: int = 0, resamples: int = 1000) -> 
     picks = rng.integers(0, len(curves), size=(resamples, len(curves)))
     means = curves[picks].mean(axis=1)
     return np.percentile(means, 2.5, axis=0), np.percentile(means, 97.5, axis=0)
+
+
+def interval_cell(metric: dict[str, float], digits: int) -> str:
+    """
+    :func:`iqm_with_interval`'s result as a table cell, ``IQM [low, high]``, with a no-break space inside the
+    interval: a narrow cell wraps before it, as "value / [low, high]", never inside it.
+    """
+    return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f},\u00a0{metric['ci_high']:.{digits}f}]"

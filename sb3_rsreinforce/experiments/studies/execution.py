@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
-from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
 
 HELP = "optimal execution: every member against Almgren-Chriss's closed-form optimum at every beta"
 OUT = "runs/execution"
@@ -77,11 +77,10 @@ RUN = ExecutionRun
 
 
 def algorithm(member: str) -> type:
-    """:return: the member's class (RSReinforce, RSPPO, RSSAC, RSTD3 or RSDQN)"""
+    """:return: the member's class (RSReinforce, RSPPO, RSSAC, RSTD3 or RSDQN), by its name in :data:`NAMES`"""
     import sb3_rsreinforce
 
-    return {"rsreinforce": sb3_rsreinforce.RSReinforce, "rsppo": sb3_rsreinforce.RSPPO, "rssac": sb3_rsreinforce.RSSAC,
-            "rstd3": sb3_rsreinforce.RSTD3, "rsdqn": sb3_rsreinforce.RSDQN}[member]  # fmt: skip
+    return getattr(sb3_rsreinforce, NAMES[member])
 
 
 def learned_holdings(model: Any, env: Any) -> np.ndarray:
@@ -194,9 +193,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     """The table: per member and beta, the regret, its share of TWAP's gap, and the largest gap to the closed form."""
 
     def cell(metric: dict[str, float] | None, digits: int = 3) -> str:
-        if metric is None:
-            return "-"
-        return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f},\u00a0{metric['ci_high']:.{digits}f}]"
+        return "-" if metric is None else interval_cell(metric, digits)
 
     lines = [
         "OptimalExecution-v0 (RSDQN and DQN: its Discrete(21) variant); gamma = 1, each algorithm's defaults.",

@@ -252,9 +252,10 @@ def summary_markdown(summary: dict[str, Any], switch: float) -> str:
     :return: the Markdown table of ``summary.md``
     """
 
+    from sb3_rsreinforce.experiments.statistics import interval_cell
+
     def cell(metric: dict[str, float], digits: int = 2) -> str:
-        # a no-break space inside the interval: a narrow cell wraps before it, as "value / [low, high]", not inside it
-        return f"{metric['iqm']:.{digits}f} [{metric['ci_low']:.{digits}f},\u00a0{metric['ci_high']:.{digits}f}]"
+        return interval_cell(metric, digits)
 
     lines = [
         f"DP switch: the optimal route is short above beta = {switch:.4f} and safe below.",
