@@ -11,37 +11,39 @@ and also the exact value of a trained, stochastic policy.
 
 import numpy as np
 
+from scipy.special import logsumexp
+
 from sb3_rsreinforce.envs.slippery_grid import SlipperyGridEnv
-from sb3_rsreinforce.common.risk import certainty_equivalent
 
 
-def _backup(env: SlipperyGridEnv, values: np.ndarray, cell: int, action: int, beta: float) -> float:
-    outcomes = env.transitions(cell, action)
-    probabilities = np.array([p for p, _, _ in outcomes])
-    targets = np.array([r + values[s] for _, s, r in outcomes])
-    return certainty_equivalent(targets, beta, probabilities)
+def _backups(
+    probabilities: np.ndarray, rewards: np.ndarray, log_probabilities: np.ndarray, values: np.ndarray, beta: float
+) -> np.ndarray:
+    """:return: every cell's and action's one-step certainty equivalent ``(1/beta) log E[exp(beta (r + V(s')))]``"""
+    targets = rewards + values[None, None, :]
+    if beta == 0:
+        return np.sum(probabilities * targets, axis=2)
+    return logsumexp(beta * targets + log_probabilities, axis=2) / beta
 
 
 def solve(env: SlipperyGridEnv, beta: float, tol: float = 1e-12, max_iter: int = 100_000) -> tuple[np.ndarray, np.ndarray]:
     """
     :return: the optimal certainty-equivalent value of every cell (0 at terminals) and a greedy policy (an action
-        per cell), by value iteration from 0 (an upper bound: every step costs)
+        per cell, the first of equal ones), by value iteration from 0 (an upper bound: every step costs), all cells
+        at once on the tabular :func:`model`
     """
+    probabilities, rewards, terminal = model(env)
+    log_probabilities = np.full_like(probabilities, -np.inf)
+    np.log(probabilities, out=log_probabilities, where=probabilities > 0)
     values = np.zeros(env.n_cells)
     for _ in range(max_iter):
-        new = np.array(
-            [0.0 if env.terminal(c) else max(_backup(env, values, c, a, beta) for a in range(4)) for c in range(env.n_cells)]
-        )
-        if np.max(np.abs(new - values)) < tol:
-            values = new
-            break
+        new = np.where(terminal, 0.0, _backups(probabilities, rewards, log_probabilities, values, beta).max(axis=1))
+        converged = np.max(np.abs(new - values)) < tol
         values = new
-
-    def greedy(cell: int) -> int:
-        return 0 if env.terminal(cell) else int(np.argmax([_backup(env, values, cell, a, beta) for a in range(4)]))
-
-    policy = np.array([greedy(c) for c in range(env.n_cells)])
-    return values, policy
+        if converged:
+            break
+    greedy = np.argmax(_backups(probabilities, rewards, log_probabilities, values, beta), axis=1)
+    return values, np.where(terminal, 0, greedy)
 
 
 def policy_value(env: SlipperyGridEnv, policy: np.ndarray, beta: float, horizon: int | None = None) -> np.ndarray:
@@ -109,6 +111,43 @@ def route_name(env: SlipperyGridEnv, policy: np.ndarray) -> str:
     if rows == {start_row}:
         return "short"
     return "safe" if start_row not in rows else "other"
+
+
+def route_lane(env: SlipperyGridEnv, policy: np.ndarray) -> int | None:
+    """
+    Which way round the hazards a policy goes: the row its route (:func:`greedy_route`) crosses the middle column
+    in, counted from the start's row (0 on the short route, -1 a row above, 2 two rows below).
+
+    :return: the lane, or None where the route does not reach the goal
+    """
+    route = greedy_route(env, policy)
+    if env.kind(route[-1]) != "G":
+        return None
+    middle = env.shape[1] // 2
+    rows = [cell // env.shape[1] for cell in route if cell % env.shape[1] == middle]
+    return rows[0] - env.start // env.shape[1] if rows else None
+
+
+def switch_beta(env: SlipperyGridEnv, low: float = -0.5, high: float = 0.0, tolerance: float = 1e-4) -> float | None:
+    """
+    The beta where the optimal route leaves the short one as beta falls, by bisection on ``[low, high]``.
+
+    :param env: the grid (its layout, slip, rewards)
+    :param low: the bracket's risk-averse end
+    :param high: the bracket's other end
+    :param tolerance: width of the final bracket
+    :return: the switch, or None where the optimal route is not short at ``high`` or is still short at ``low``
+    """
+
+    def short(beta: float) -> bool:
+        return route_name(env, solve(env, beta, tol=1e-9)[1]) == "short"
+
+    if not short(high) or short(low):
+        return None
+    while high - low > tolerance:
+        middle = (low + high) / 2
+        low, high = (low, middle) if short(middle) else (middle, high)
+    return (low + high) / 2
 
 
 def model(env: SlipperyGridEnv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

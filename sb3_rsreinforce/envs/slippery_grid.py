@@ -109,3 +109,30 @@ class SlipperyGridEnv(Env[np.ndarray, np.int64]):
         reward = self.step_reward + (self.hazard_reward if hazard else 0.0)
         terminated = self.terminal(self.cell)
         return self._obs(), reward, terminated, self.steps >= self.max_steps and not terminated, {"hazard": hazard}
+
+
+def random_layout(seed: int) -> tuple[str, ...]:
+    """
+    A seeded layout of the risky path's kind: ``S`` and ``G`` at the two ends of one row, a row of hazards below
+    that row (and with two hazard rows, one above it too, so the short route runs between them), each hazard row
+    spanning the middle columns; 4 to 7 rows, 5 to 7 columns. Free rows above (and below) give the longer routes
+    round the hazards. Which route is optimal at which beta is the DP's to say
+    (:func:`~sb3_rsreinforce.envs.grid_dp.switch_beta`).
+
+    :param seed: the layout's seed: the same seed, the same layout
+    :return: the layout's rows, for :class:`SlipperyGridEnv`'s ``layout``
+    """
+    rng = np.random.default_rng(seed)
+    rows, columns = int(rng.integers(4, 8)), int(rng.integers(5, 8))
+    hazard_rows = int(rng.integers(1, 3)) if rows >= 5 else 1
+    # the start row has the hazards below it, and with two hazard rows one above it, and a free row above those
+    lowest, highest = hazard_rows, rows - 2
+    start_row = int(rng.integers(lowest, highest + 1))
+    grid = [["."] * columns for _ in range(rows)]
+    middle = columns // 2
+    for hazard_row in [start_row + 1] + ([start_row - 1] if hazard_rows == 2 else []):
+        first, last = int(rng.integers(1, middle + 1)), int(rng.integers(middle, columns - 1))
+        for column in range(first, last + 1):
+            grid[hazard_row][column] = "H"
+    grid[start_row][0], grid[start_row][columns - 1] = "S", "G"
+    return tuple("".join(row) for row in grid)

@@ -15,6 +15,7 @@ from sb3_rsreinforce.experiments.studies import (
     execution,
     gaussian_choice,
     paper,
+    risky_layouts,
     risky_path,
     robustness,
     learning,
@@ -58,5 +59,6 @@ STUDIES: dict[str, Command] = {
     "lunar-wind": command(lunar_wind),
     "beta-choice": command(beta_choice),
     "execution": command(execution),
+    "risky-layouts": command(risky_layouts),
 }
 """Every study by its command name."""

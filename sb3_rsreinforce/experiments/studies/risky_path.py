@@ -49,6 +49,29 @@ EVAL_EPISODES = 200
 CVAR_ALPHA = 0.1
 
 
+def arm_kwargs(arm: str, beta: float) -> dict[str, Any]:
+    """The arm's algorithm's keyword arguments: the library's defaults, the run's beta, and the arm's own."""
+    own: dict[str, Any] = {
+        "raw": {},
+        "centred": {"baseline": beta},
+        "value": {"baseline": "value"},
+        "rsppo": {"gamma": 1.0},
+        "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
+        "rsppo_minibatch": {"gamma": 1.0, "minibatch_rescaling": True},
+        # DQN's defaults are Atari's (1e7 steps): a target update every 1e4 steps is 6 in a run here
+        "rsdqn": {"gamma": 1.0, "learning_rate": 1e-3, "target_update_interval": 500, "exploration_fraction": 0.3},
+    }
+    return {"beta": beta, **own[arm]}
+
+
+def arm_model(arm: str, beta: float, seed: int, env: Any) -> Any:
+    """:return: the arm's model (RSReinforce, RSPPO or RSDQN with :func:`arm_kwargs`) on ``env``, on the CPU"""
+    from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+
+    algorithm = RSPPO if arm.startswith("rsppo") else RSDQN if arm == "rsdqn" else RSReinforce
+    return algorithm("MlpPolicy", env, seed=seed, device="cpu", **arm_kwargs(arm, beta))
+
+
 @dataclass(frozen=True)
 class PathRun:
     """One RSReinforce run on the risky path."""
@@ -66,18 +89,8 @@ class PathRun:
         return out / "runs" / "risky_path" / f"{self.name}.json"
 
     def kwargs(self) -> dict[str, Any]:
-        """The algorithm's keyword arguments: the library's defaults, the run's beta, and the arm's own."""
-        arm: dict[str, Any] = {
-            "raw": {},
-            "centred": {"baseline": self.beta},
-            "value": {"baseline": "value"},
-            "rsppo": {"gamma": 1.0},
-            "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
-            "rsppo_minibatch": {"gamma": 1.0, "minibatch_rescaling": True},
-            # DQN's defaults are Atari's (1e7 steps): a target update every 1e4 steps is 6 in a run here
-            "rsdqn": {"gamma": 1.0, "learning_rate": 1e-3, "target_update_interval": 500, "exploration_fraction": 0.3},
-        }
-        return {"beta": self.beta, **arm[self.arm]}
+        """The algorithm's keyword arguments: :func:`arm_kwargs`."""
+        return arm_kwargs(self.arm, self.beta)
 
     def train(self, out: Path) -> dict[str, Any]:
         return train_and_measure(self)
@@ -126,14 +139,12 @@ def train_and_measure(run: PathRun) -> dict[str, Any]:
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
 
-    from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
     from sb3_rsreinforce.common.risk import cvar
     from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
     th.set_num_threads(1)
     start = time.perf_counter()
-    algorithm = RSPPO if run.arm.startswith("rsppo") else RSDQN if run.arm == "rsdqn" else RSReinforce
-    model = algorithm("MlpPolicy", Monitor(SlipperyGridEnv(**ENV_KWARGS)), seed=run.seed, device="cpu", **run.kwargs())
+    model = arm_model(run.arm, run.beta, run.seed, Monitor(SlipperyGridEnv(**ENV_KWARGS)))
     model.learn(run.timesteps)
     grid = SlipperyGridEnv(**ENV_KWARGS)
     probabilities = policy_probabilities(model, grid.n_cells)
@@ -202,19 +213,16 @@ def runs(args: argparse.Namespace) -> list[PathRun]:
 
 def switch_beta(tolerance: float = 1e-4) -> float:
     """
-    The beta where the DP's optimal route switches from short to safe, by bisection on [-0.5, 0].
+    The beta where the DP's optimal route switches from short to safe on the study's layout, by bisection on
+    [-0.5, 0] (:func:`~sb3_rsreinforce.envs.grid_dp.switch_beta`).
 
     :param tolerance: width of the final bracket
     """
     from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 
-    grid = SlipperyGridEnv(**ENV_KWARGS)
-    low, high = -0.5, 0.0
-    while high - low > tolerance:
-        middle = (low + high) / 2
-        safe = grid_dp.route_name(grid, grid_dp.solve(grid, middle, tol=1e-9)[1]) == "safe"
-        low, high = (middle, high) if safe else (low, middle)
-    return (low + high) / 2
+    switch = grid_dp.switch_beta(SlipperyGridEnv(**ENV_KWARGS), tolerance=tolerance)
+    assert switch is not None, "the default layout switches routes in [-0.5, 0]"
+    return switch
 
 
 def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
