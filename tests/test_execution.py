@@ -159,3 +159,21 @@ def test_the_execution_studys_summary_from_hand_made_records(tmp_path):
     markdown = (tmp_path / "summary.md").read_text()
     assert "| TD3 | +0 | 1 |" in markdown and "| RSTD3 | -1.5 | 2 |" in markdown
     assert (tmp_path / "execution.png").stat().st_size > 10_000 and (tmp_path / "summary.json").is_file()
+
+
+def test_the_options_studys_defaults_are_the_execution_studys_and_its_summary_orders_options(tmp_path):
+    from sb3_rsreinforce.experiments.studies import execution, execution_options
+
+    assert {member: options["defaults"] for member, options in execution_options.OPTIONS.items()} == {
+        member: execution.KWARGS[member] for member in execution_options.OPTIONS
+    }
+    record = {"holdings": [1.0, 0.0], "largest_gap": 0.5, "regret": 1.0, "regret_share": 2.0, "train_seconds": 18.0}
+    records = [
+        {**record, "spec": {"member": "rsppo", "option": option, "beta": -4.0, "seed": seed, "timesteps": 1}, "regret": regret}
+        for option, seed, regret in [("std", 0, 0.1), ("defaults", 0, 9.0), ("std", 1, 0.3)]
+    ]
+    summary = execution_options.write_outputs(records, tmp_path)
+    assert list(summary) == ["rsppo__defaults__beta-4", "rsppo__std__beta-4"]  # OPTIONS' order, not the records'
+    assert summary["rsppo__std__beta-4"]["seeds"] == 2 and summary["rsppo__std__beta-4"]["regret"]["iqm"] == pytest.approx(0.2)
+    assert summary["rsppo__std__beta-4"]["kwargs"] == {"policy_kwargs": {"log_std_init": -1.5}}
+    assert "| RSPPO | std | -4 | 2 | 0.200 [0.100,\u00a00.300] |" in (tmp_path / "summary.md").read_text()

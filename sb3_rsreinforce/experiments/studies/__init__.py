@@ -13,6 +13,7 @@ from sb3_rsreinforce.experiments.studies import (
     beta_choice,
     defaults,
     execution,
+    execution_options,
     gaussian_choice,
     paper,
     risky_layouts,
@@ -59,6 +60,7 @@ STUDIES: dict[str, Command] = {
     "lunar-wind": command(lunar_wind),
     "beta-choice": command(beta_choice),
     "execution": command(execution),
+    "execution-options": command(execution_options),
     "risky-layouts": command(risky_layouts),
 }
 """Every study by its command name."""

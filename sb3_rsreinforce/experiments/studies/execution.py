@@ -94,10 +94,13 @@ def learned_holdings(model: Any, env: Any) -> np.ndarray:
     return np.array(holdings)
 
 
-def train_and_measure(run: ExecutionRun) -> dict[str, Any]:
+def train_and_measure(run: Any, kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
     """
     Train one run, then measure its deterministic schedule against the closed form.
 
+    :param run: an :class:`ExecutionRun`, or a run of another study with its ``member``, ``beta``, ``seed`` and
+        ``timesteps``
+    :param kwargs: the algorithm's keyword arguments beyond ``gamma = 1`` (default: the member's :data:`KWARGS`)
     :return: the run's record
     """
     import gymnasium as gym
@@ -114,7 +117,13 @@ def train_and_measure(run: ExecutionRun) -> dict[str, Any]:
     start = time.perf_counter()
     env = Monitor(gym.make(ENV_IDS[run.member]))
     model = algorithm(run.member)(
-        "MlpPolicy", env, beta=run.beta, gamma=1.0, seed=run.seed, device="cpu", **KWARGS[run.member]
+        "MlpPolicy",
+        env,
+        beta=run.beta,
+        gamma=1.0,
+        seed=run.seed,
+        device="cpu",
+        **(KWARGS[run.member] if kwargs is None else kwargs),
     )
     model.learn(run.timesteps)
     test_env = gym.make(ENV_IDS[run.member])
