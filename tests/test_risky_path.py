@@ -63,3 +63,9 @@ def test_the_rsppo_arms_build_rsppo_at_gamma_one_with_their_options(arm, tilted,
     # at beta 0 both options change nothing (the tilting weight is 1, and PPO.train runs): rsppo's runs again
     expected = [0.0, -0.3] if arm == "rsppo" else [-0.3]
     assert [run.beta for run in risky_path.build_runs([arm], [0.0, -0.3], seeds=1)] == expected
+
+
+def test_the_raw_arm_keeps_the_papers_weights_and_centred_is_the_librarys_default():
+    raw, centred = (risky_path.arm_model(arm, -0.3, 0, SlipperyGridEnv()) for arm in ("raw", "centred"))
+    assert raw.baseline is None and centred.baseline == -0.3  # the default "beta": w - beta
+    assert risky_path.arm_kwargs("raw", -0.3) == {"beta": -0.3, "baseline": None}

@@ -52,7 +52,7 @@ CVAR_ALPHA = 0.1
 def arm_kwargs(arm: str, beta: float) -> dict[str, Any]:
     """The arm's algorithm's keyword arguments: the library's defaults, the run's beta, and the arm's own."""
     own: dict[str, Any] = {
-        "raw": {},
+        "raw": {"baseline": None},  # the paper's weights (the library's default baseline is "beta" since 2a ran)
         "centred": {"baseline": beta},
         "value": {"baseline": "value"},
         "rsppo": {"gamma": 1.0},
