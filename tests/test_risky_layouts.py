@@ -8,7 +8,7 @@ import pytest
 from sb3_rsreinforce.envs import SlipperyGridEnv, grid_dp
 from sb3_rsreinforce.envs.slippery_grid import LAYOUT, random_layout
 from sb3_rsreinforce.experiments import cli
-from sb3_rsreinforce.experiments.studies import risky_layouts
+from sb3_rsreinforce.experiments.studies import STUDIES, risky_layouts
 
 
 @pytest.mark.parametrize("seed", range(40))
@@ -117,3 +117,16 @@ def test_no_layouts_is_a_usage_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         cli.main(["risky-layouts", "--layouts", "0", "--out", str(tmp_path)])
     assert info.value.code == 2 and "--layouts must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_chosen_layouts_and_sides_and_a_layout_that_is_not_kept(tmp_path, capsys):
+    parser = cli.build_parser(STUDIES)
+    args = parser.parse_args(["risky-layouts", "--layout-seeds", "4", "--sides", "below", "--arms", "rsppo_entropy"])
+    assert [(run.layout, run.side, run.arm) for run in risky_layouts.runs(args)] == [(4, "below", "rsppo_entropy")] * 2
+    assert risky_layouts.runs(args)[0].beta == risky_layouts.layout_betas(4)["below"]
+    with pytest.raises(SystemExit) as info:
+        cli.main(["risky-layouts", "--layout-seeds", "0", "--out", str(tmp_path)])  # two hazard rows, never switches
+    assert (
+        info.value.code == 2
+        and "--layout-seeds must be kept layouts (a DP switch in [-0.5, 0]), got [0]" in capsys.readouterr().err
+    )

@@ -38,6 +38,9 @@ EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 ARMS = ("raw", "centred", "value", "rsppo", "rsdqn")
 """RSReinforce's three weight arms, RSPPO and RSDQN, with benchmark 2a's settings."""
+DIAGNOSTIC_ARMS = ("rsppo_entropy", "rsppo_unnormalised")
+"""RSPPO with one setting changed, to tell why it misses: an entropy bonus (``ent_coef=0.01``), or the advantages
+left unnormalised (``normalize_advantage=False``)."""
 SIDES = ("above", "below")
 """The two betas of a layout: above its switch (half of it: the short route is optimal) and below (twice it)."""
 LAYOUTS = 20
@@ -173,26 +176,31 @@ def train_and_measure(run: LayoutRun) -> dict[str, Any]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arms, layouts, seeds and the budget."""
-    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    """Arms, layouts (how many, or which), sides, seeds and the budget."""
+    parser.add_argument("--arms", nargs="+", choices=ARMS + DIAGNOSTIC_ARMS, default=list(ARMS))
     parser.add_argument("--layouts", type=int, default=LAYOUTS, help="how many kept layouts (the first layout seeds)")
+    parser.add_argument("--layout-seeds", nargs="+", type=int, default=None, help="these kept layouts instead")
+    parser.add_argument("--sides", nargs="+", choices=SIDES, default=list(SIDES), help="which betas of each layout")
     add_seed_arguments(parser, 2)
     parser.add_argument("--timesteps", type=int, default=TIMESTEPS, help="training steps per run")
 
 
 def runs(args: argparse.Namespace) -> list[LayoutRun]:
-    """Per seed, per layout, both sides, every arm: a partial sweep covers the first layouts with every arm."""
+    """Per seed, per layout, its sides, every arm: a partial sweep covers the first layouts with every arm."""
     if args.layouts < 1:
         raise ValueError(f"--layouts must be >= 1, got {args.layouts}")
     if args.timesteps < 1:
         raise ValueError(f"--timesteps must be >= 1, got {args.timesteps}")
-    layouts = {seed: layout_betas(seed) for seed in kept_layouts(args.layouts)}
+    seeds = kept_layouts(args.layouts) if args.layout_seeds is None else args.layout_seeds
+    layouts = {seed: layout_betas(seed) for seed in seeds}
+    if rejected := [seed for seed, betas in layouts.items() if betas is None]:
+        raise ValueError(f"--layout-seeds must be kept layouts (a DP switch in [-0.5, 0]), got {rejected}")
     return [
         LayoutRun(arm, seed, side, betas[side], run_seed, args.timesteps)
         for run_seed in seed_range(args)
         for seed, betas in layouts.items()
         if betas is not None
-        for side in SIDES
+        for side in args.sides
         for arm in args.arms
     ]
 
@@ -200,7 +208,7 @@ def runs(args: argparse.Namespace) -> list[LayoutRun]:
 def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Per arm, over both sides and on each: the share of runs on the DP's route, and the regret's IQM."""
     summary: dict[str, Any] = {}
-    arms = [arm for arm in ARMS if any(r["spec"]["arm"] == arm for r in records)]
+    arms = [arm for arm in ARMS + DIAGNOSTIC_ARMS if any(r["spec"]["arm"] == arm for r in records)]
     for arm in arms:
         rows = [r for r in records if r["spec"]["arm"] == arm]
         groups = {"both": rows, **{side: [r for r in rows if r["spec"]["side"] == side] for side in SIDES}}

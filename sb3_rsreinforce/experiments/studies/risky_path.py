@@ -58,6 +58,8 @@ def arm_kwargs(arm: str, beta: float) -> dict[str, Any]:
         "rsppo": {"gamma": 1.0},
         "rsppo_tilt": {"gamma": 1.0, "tilting_weight": True},
         "rsppo_minibatch": {"gamma": 1.0, "minibatch_rescaling": True},
+        "rsppo_entropy": {"gamma": 1.0, "ent_coef": 0.01},
+        "rsppo_unnormalised": {"gamma": 1.0, "normalize_advantage": False},
         # DQN's defaults are Atari's (1e7 steps): a target update every 1e4 steps is 6 in a run here
         "rsdqn": {"gamma": 1.0, "learning_rate": 1e-3, "target_update_interval": 500, "exploration_fraction": 0.3},
     }
