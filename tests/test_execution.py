@@ -177,3 +177,15 @@ def test_the_options_studys_defaults_are_the_execution_studys_and_its_summary_or
     assert summary["rsppo__std__beta-4"]["seeds"] == 2 and summary["rsppo__std__beta-4"]["regret"]["iqm"] == pytest.approx(0.2)
     assert summary["rsppo__std__beta-4"]["kwargs"] == {"policy_kwargs": {"log_std_init": -1.5}}
     assert "| RSPPO | std | -4 | 2 | 0.200 [0.100,\u00a00.300] |" in (tmp_path / "summary.md").read_text()
+
+
+def test_the_options_study_trains_each_option_on_the_execution_studys_budget_or_its_multiple():
+    from sb3_rsreinforce.experiments import cli
+    from sb3_rsreinforce.experiments.studies import STUDIES, execution, execution_options
+
+    parser = cli.build_parser(STUDIES)
+    args = parser.parse_args(["execution-options", "--members", "rsreinforce", "--betas", "-4", "--seeds", "1"])
+    budgets = {run.option: run.timesteps for run in execution_options.runs(args)}
+    assert budgets == {option: execution.TIMESTEPS["rsreinforce"] for option in execution_options.OPTIONS["rsreinforce"]} | {
+        "std_exact_slow_4x": 4 * execution.TIMESTEPS["rsreinforce"]
+    }

@@ -7,7 +7,7 @@ runs again, each member beside the options that address one suspected cause, sid
   clips to the same sale and no return tells the actions apart. ``std`` starts the std at exp(-1.5) = 0.22.
 - RSReinforce: its default estimator is the paper's Eq. 11 (reward-to-go in the exponential), biased at
   ``gamma = 1``; ``std_exact`` adds Eq. 15 (``estimator="episode"``), the exact gradient. Its learning rate, 1e-2,
-  was set on CartPole; ``std_exact_slow`` adds 1e-3.
+  was set on CartPole; ``std_exact_slow`` adds 1e-3, and ``std_exact_slow_4x`` trains that for 4 times the budget.
 - RSDQN: DQN's defaults are Atari's (a target update every 1e4 steps: 3 in a run here, exploration over 10%);
   ``grid_settings`` are benchmark 2a's (learning rate 1e-3, a target update every 500 steps, exploration over 30%).
 
@@ -38,6 +38,7 @@ OPTIONS: dict[str, dict[str, dict[str, Any]]] = {
         "std": SMALL_STD,
         "std_exact": {**SMALL_STD, "estimator": "episode"},
         "std_exact_slow": {**SMALL_STD, "estimator": "episode", "learning_rate": 1e-3},
+        "std_exact_slow_4x": {**SMALL_STD, "estimator": "episode", "learning_rate": 1e-3},
     },
     "rsppo": {"defaults": {}, "std": SMALL_STD},
     "rsdqn": {
@@ -51,6 +52,8 @@ OPTIONS: dict[str, dict[str, dict[str, Any]]] = {
     },
 }
 """Per member, each option's keyword arguments (beyond ``gamma = 1``); ``defaults`` are the study ``execution``'s."""
+BUDGET_FACTORS = {"std_exact_slow_4x": 4}
+"""Options trained for a multiple of the study ``execution``'s budget (1 for the others)."""
 
 
 @dataclass(frozen=True)
@@ -92,7 +95,7 @@ def runs(args: argparse.Namespace) -> list[OptionRun]:
     if any(beta > 0 for beta in args.betas):
         raise ValueError(f"--betas must be <= 0 (the closed form is risk-averse), got {args.betas}")
     return [
-        OptionRun(member, option, beta, seed, execution.TIMESTEPS[member])
+        OptionRun(member, option, beta, seed, execution.TIMESTEPS[member] * BUDGET_FACTORS.get(option, 1))
         for seed in seed_range(args)
         for member in args.members
         for option in OPTIONS[member]
