@@ -90,7 +90,7 @@ def test_the_summary_from_hand_made_records(tmp_path, monkeypatch):
     assert rsppo["both"]["regret"]["iqm"] == pytest.approx(0.4)  # four: the middle two, 0.3 and 0.5
     assert "above" not in summary["rsdqn"] and summary["rsdqn"]["below"]["on_dp_route"] == 0
     markdown = (tmp_path / "summary.md").read_text()
-    assert "| rsppo | 2 | 3/4 | 2/2 | 1/2 |" in markdown and "| rsdqn | 1 | 0/1 | - | 0/1 |" in markdown
+    assert "| rsppo | 10 | 2 | 3/4 | 2/2 | 1/2 |" in markdown and "| rsdqn | 10 | 1 | 0/1 | - | 0/1 |" in markdown
     document = json.loads((tmp_path / "summary.json").read_text())
     assert document["layouts"]["4"]["rows"] == list(random_layout(4)) and document["arms"]["rsppo"] == json.loads(
         json.dumps(rsppo)

@@ -215,6 +215,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         summary[arm] = {
             "arm": arm,
             "layouts": len({r["spec"]["layout"] for r in rows}),
+            "timesteps": sorted({r["spec"]["timesteps"] for r in rows}),
             **{
                 side: {
                     "runs": len(group),
@@ -240,16 +241,19 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "optimum's certainty equivalent minus the trained policy's, exact, IQM over runs [95% bootstrap]. The wrong",
         "route's regret: that of the DP's route at the layout's other beta, for scale.",
         "",
-        "| arm | layouts | on the DP's route | above the switch | below it | regret | above | below |"
+        "| arm | steps | layouts | on the DP's route | above the switch | below it | regret | above | below |"
         " wrong route's regret, below | CPU-h |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in summary.values():
         sides = [row.get(side) for side in ("both", *SIDES)]
         shares = " | ".join("-" if s is None else f"{s['on_dp_route']}/{s['runs']}" for s in sides)
         regrets = " | ".join("-" if s is None else interval_cell(s["regret"], 2) for s in sides)
         wrong = "-" if row.get("below") is None else interval_cell(row["below"]["wrong_route_regret"], 2)
-        lines.append(f"| {row['arm']} | {row['layouts']} | {shares} | {regrets} | {wrong} | {row['cpu_hours']:.2f} |")
+        steps = "/".join(f"{t:,}" for t in row["timesteps"])
+        lines.append(
+            f"| {row['arm']} | {steps} | {row['layouts']} | {shares} | {regrets} | {wrong} | {row['cpu_hours']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
