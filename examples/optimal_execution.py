@@ -5,6 +5,7 @@ dollars), then print its schedule beside Almgren-Chriss's closed-form optimum fo
 certainty equivalent of each.
 
     python examples/optimal_execution.py [--beta -1.5] [--timesteps 20000] [--algo rstd3]
+    python examples/optimal_execution.py --algo rsppo --timesteps 50000
 
 Under CARA utility with risk aversion A (per million dollars here), the criterion's beta is -A, and the optimal
 policy is deterministic: Almgren-Chriss's schedule, TWAP at beta = 0 and ever more front-loaded as beta falls.
@@ -23,7 +24,21 @@ from sb3_rsreinforce.envs.optimal_execution import (
     twap_schedule,
 )
 
-ALGOS = {"rstd3": sb3_rsreinforce.RSTD3, "rssac": sb3_rsreinforce.RSSAC, "rsppo": sb3_rsreinforce.RSPPO}
+ALGOS = {
+    "rstd3": sb3_rsreinforce.RSTD3,
+    "rssac": sb3_rsreinforce.RSSAC,
+    "rsppo": sb3_rsreinforce.RSPPO,
+    "rsreinforce": sb3_rsreinforce.RSReinforce,
+}
+SMALL_STD = {"policy_kwargs": {"log_std_init": -1.5}}
+KWARGS = {
+    "rstd3": {},
+    "rssac": {},
+    "rsppo": SMALL_STD,
+    "rsreinforce": {**SMALL_STD, "estimator": "episode", "learning_rate": 1e-3},
+}
+"""Beyond the defaults: a Gaussian policy's initial spread inside the [0, 1] action range (SB3 starts it at std 1),
+and for RSReinforce the exact estimator and a smaller step; docs/guide/optimal_execution.md measures why."""
 
 
 def main() -> None:
@@ -38,7 +53,7 @@ def main() -> None:
     th.set_num_threads(1)  # small MLPs: one torch thread is fastest (docs/guide/performance.md)
 
     env = gym.make("OptimalExecution-v0")
-    model = ALGOS[args.algo]("MlpPolicy", env, beta=args.beta, gamma=1.0, seed=args.seed, device="cpu")
+    model = ALGOS[args.algo]("MlpPolicy", env, beta=args.beta, gamma=1.0, seed=args.seed, device="cpu", **KWARGS[args.algo])
     model.learn(args.timesteps)
 
     problem = env.unwrapped.problem

@@ -18,8 +18,10 @@ from sb3_rsreinforce.experiments.studies import (
     beta_choice,
     defaults,
     execution,
+    execution_options,
     gaussian_choice,
     paper,
+    risky_layouts,
     risky_path,
     robustness,
     learning,
@@ -46,6 +48,9 @@ COMMITTED = [
     (paper, "performance/vector_reproduction", ("summary.md", "summary.json")),
     (robustness, "performance/vector_robustness", ("summary.md", "summary.json")),
     (execution, "risk/execution", ("summary.md", "summary.json")),
+    (execution_options, "risk/execution_options", ("summary.md", "summary.json")),
+    (risky_layouts, "risk/risky_layouts", ("summary.md", "summary.json")),
+    (risky_layouts, "risk/risky_layouts_rsppo", ("summary.md", "summary.json")),
 ]
 
 
@@ -57,6 +62,7 @@ FIGURES = {
     learning: ("plot",),
     lunar_wind: ("plot_wind_sweep",),
     execution: ("plot",),
+    risky_layouts: ("plot",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
