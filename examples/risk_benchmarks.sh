@@ -32,3 +32,16 @@ run reproduce --env Acrobot --seeds 10 --episodes 2000 --episodes-per-update 1 -
 # 2d. RSSAC on a continuous choice whose certainty-equivalent optimum is closed form: 6 betas x 5 seeds, 4000 steps
 # each (21 minutes on 1 core beside other jobs).
 run gaussian-choice --seeds 5 --out docs/results/rssac/gaussian_choice
+
+# 2e. 2a's arms on 20 random layouts, a beta on each side of each layout's switch, 2 seeds (1 committed so far:
+# 1.9 CPU-hours a seed); then RSPPO's misses again at 2a's 150k steps and with one setting changed.
+run risky-layouts --seeds 2 --out "$out/risky_layouts"
+run risky-layouts --layout-seeds 2 4 5 8 10 --sides below --seeds 1 --arms rsppo --timesteps 150000 \
+    --out "$out/risky_layouts_rsppo"
+run risky-layouts --layout-seeds 2 4 5 8 10 --sides below --seeds 1 --arms rsppo_entropy rsppo_unnormalised \
+    --out "$out/risky_layouts_rsppo"
+
+# 4. Optimal execution: every member against Almgren-Chriss's closed form, then each member's defaults beside the
+# options that address why it misses (docs/guide/optimal_execution.md).
+run execution --seeds 5 --out "$out/execution"
+run execution-options --seeds 3 --out "$out/execution_options"
