@@ -32,10 +32,17 @@ def solve(env: SlipperyGridEnv, beta: float, tol: float = 1e-12, max_iter: int =
         per cell, the first of equal ones), by value iteration from 0 (an upper bound: every step costs), all cells
         at once on the tabular :func:`model`
     """
-    probabilities, rewards, terminal = model(env)
+    return _solve(model(env), beta, tol, max_iter)
+
+
+def _solve(
+    tabular: tuple[np.ndarray, np.ndarray, np.ndarray], beta: float, tol: float = 1e-12, max_iter: int = 100_000
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`solve` on a grid's tabular :func:`model`, for callers that solve one grid at many betas"""
+    probabilities, rewards, terminal = tabular
     log_probabilities = np.full_like(probabilities, -np.inf)
     np.log(probabilities, out=log_probabilities, where=probabilities > 0)
-    values = np.zeros(env.n_cells)
+    values = np.zeros(len(terminal))
     for _ in range(max_iter):
         new = np.where(terminal, 0.0, _backups(probabilities, rewards, log_probabilities, values, beta).max(axis=1))
         converged = np.max(np.abs(new - values)) < tol
@@ -139,8 +146,10 @@ def switch_beta(env: SlipperyGridEnv, low: float = -0.5, high: float = 0.0, tole
     :return: the switch, or None where the optimal route is not short at ``high`` or is still short at ``low``
     """
 
+    tabular = model(env)
+
     def short(beta: float) -> bool:
-        return route_name(env, solve(env, beta, tol=1e-9)[1]) == "short"
+        return route_name(env, _solve(tabular, beta, tol=1e-9)[1]) == "short"
 
     if not short(high) or short(low):
         return None

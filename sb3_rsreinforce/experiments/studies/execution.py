@@ -176,7 +176,6 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     cells = sorted({(r["spec"]["member"], r["spec"]["beta"]) for r in records}, key=lambda c: (MEMBERS.index(c[0]), -c[1]))
     for member, beta in cells:
         rows = sorted((r for r in records if (r["spec"]["member"], r["spec"]["beta"]) == (member, beta)), key=seed_of)
-        shares = [r["regret_share"] for r in rows if r["regret_share"] is not None]
         groups[f"{member}__beta{beta:+g}"] = {
             "member": member,
             "algorithm": PARENTS[member] if beta == 0 else NAMES[member],
@@ -185,13 +184,30 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "timesteps": sorted({r["spec"]["timesteps"] for r in rows}),
             "optimal_certainty_equivalent": rows[0]["optimal_certainty_equivalent"],
             "twap_certainty_equivalent": rows[0]["twap_certainty_equivalent"],
-            "regret": iqm_with_interval([r["regret"] for r in rows]),
-            "regret_share": iqm_with_interval(shares) if shares else None,
-            "largest_gap": iqm_with_interval([r["largest_gap"] for r in rows]),
-            "holdings": [r["holdings"] for r in rows],
-            "train_hours": round(sum(r["train_seconds"] for r in rows) / 3600, 3),
+            **regret_metrics(rows),
         }
     return groups
+
+
+def regret_metrics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """
+    :param rows: the records of one group of runs
+    :return: their regret, its share of TWAP's (None where no run has one) and the largest gap (IQMs with
+        intervals), their schedules and their training hours
+    """
+    shares = [r["regret_share"] for r in rows if r["regret_share"] is not None]
+    return {
+        "regret": iqm_with_interval([r["regret"] for r in rows]),
+        "regret_share": iqm_with_interval(shares) if shares else None,
+        "largest_gap": iqm_with_interval([r["largest_gap"] for r in rows]),
+        "holdings": [r["holdings"] for r in rows],
+        "train_hours": round(sum(r["train_seconds"] for r in rows) / 3600, 3),
+    }
+
+
+def metric_cell(metric: dict[str, float] | None, digits: int = 3) -> str:
+    """A table cell: ``IQM [low, high]``, or a dash where there is no metric (no share at beta = 0)."""
+    return "-" if metric is None else interval_cell(metric, digits)
 
 
 def seed_of(record: dict[str, Any]) -> int:
@@ -200,10 +216,7 @@ def seed_of(record: dict[str, Any]) -> int:
 
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The table: per member and beta, the regret, its share of TWAP's gap, and the largest gap to the closed form."""
-
-    def cell(metric: dict[str, float] | None, digits: int = 3) -> str:
-        return "-" if metric is None else interval_cell(metric, digits)
-
+    cell = metric_cell
     lines = [
         "OptimalExecution-v0 (RSDQN and DQN: its Discrete(21) variant); gamma = 1, each algorithm's defaults.",
         "IQM over seeds [95% bootstrap]. Regret: the closed-form optimum's certainty equivalent minus the learned",

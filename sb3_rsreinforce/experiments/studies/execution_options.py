@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
-from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
 from sb3_rsreinforce.experiments.studies import execution
 
 HELP = "optimal execution: each member's defaults beside the options that address why it misses the optimum"
@@ -111,28 +110,20 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for member, option, beta in sorted(keys, key=lambda k: (members.index(k[0]), list(OPTIONS[k[0]]).index(k[1]), -k[2])):
         rows = [r for r in records if (r["spec"]["member"], r["spec"]["option"], r["spec"]["beta"]) == (member, option, beta)]
         rows.sort(key=execution.seed_of)
-        shares = [r["regret_share"] for r in rows if r["regret_share"] is not None]
         summary[f"{member}__{option}__beta{beta:+g}"] = {
             "member": member,
             "option": option,
             "kwargs": OPTIONS[member][option],
             "beta": beta,
             "seeds": len(rows),
-            "regret": iqm_with_interval([r["regret"] for r in rows]),
-            "regret_share": iqm_with_interval(shares) if shares else None,
-            "largest_gap": iqm_with_interval([r["largest_gap"] for r in rows]),
-            "holdings": [r["holdings"] for r in rows],
-            "train_hours": round(sum(r["train_seconds"] for r in rows) / 3600, 3),
+            **execution.regret_metrics(rows),
         }
     return summary
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The table: per member, option and beta, the regret, its share of TWAP's and the largest gap."""
-
-    def cell(metric: dict[str, float] | None, digits: int = 3) -> str:
-        return "-" if metric is None else interval_cell(metric, digits)
-
+    cell = execution.metric_cell
     lines = [
         "OptimalExecution-v0 (RSDQN: its Discrete(21) variant), gamma = 1, the study execution's budgets; IQM over",
         "seeds [95% bootstrap]. Regret and its share of TWAP's as in the study execution (0: the optimum, 1: TWAP).",

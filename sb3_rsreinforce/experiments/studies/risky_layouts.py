@@ -199,7 +199,7 @@ def runs(args: argparse.Namespace) -> list[LayoutRun]:
         LayoutRun(arm, seed, side, betas[side], run_seed, args.timesteps)
         for run_seed in seed_range(args)
         for seed, betas in layouts.items()
-        if betas is not None
+        if betas is not None  # all are (checked above): for the type
         for side in args.sides
         for arm in args.arms
     ]
@@ -216,20 +216,22 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "arm": arm,
             "layouts": len({r["spec"]["layout"] for r in rows}),
             "timesteps": sorted({r["spec"]["timesteps"] for r in rows}),
-            **{
-                side: {
-                    "runs": len(group),
-                    "on_dp_route": sum(r["lane"] == r["dp_lane"] for r in group),
-                    "share_on_dp_route": sum(r["lane"] == r["dp_lane"] for r in group) / len(group),
-                    "regret": iqm_with_interval([r["regret"] for r in group]),
-                    "wrong_route_regret": iqm_with_interval([r["wrong_route_regret"] for r in group]),
-                }
-                for side, group in groups.items()
-                if group
-            },
+            **{side: side_summary(group) for side, group in groups.items() if group},
             "cpu_hours": round(sum(r["seconds"] for r in rows) / 3600, 3),
         }
     return summary
+
+
+def side_summary(group: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """:return: one arm's runs on one side (or both): how many, how many on the DP's route, and the regrets' IQMs"""
+    on_route = sum(r["lane"] == r["dp_lane"] for r in group)
+    return {
+        "runs": len(group),
+        "on_dp_route": on_route,
+        "share_on_dp_route": on_route / len(group),
+        "regret": iqm_with_interval([r["regret"] for r in group]),
+        "wrong_route_regret": iqm_with_interval([r["wrong_route_regret"] for r in group]),
+    }
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
@@ -268,7 +270,10 @@ def plot(records: Sequence[dict[str, Any]], summary: dict[str, Any], path: Path)
     arms = list(summary)
     positions = np.arange(len(arms))
     width = 0.38
-    for offset, side, color in ((-width / 2, "above", "tab:blue"), (width / 2, "below", "tab:red")):
+    drawn = [side for side in SIDES if any(side in summary[arm] for arm in arms)]
+    styles = {"above": (-width / 2, "tab:blue"), "below": (width / 2, "tab:red")}
+    for side in drawn:
+        offset, color = styles[side] if len(drawn) == 2 else (0.0, styles[side][1])
         label = f"{side} the switch ({'short route' if side == 'above' else 'round the hazards'} optimal)"
         shares = [summary[arm][side]["share_on_dp_route"] if side in summary[arm] else np.nan for arm in arms]
         axes[0].bar(positions + offset, shares, width, color=color, label=label)
@@ -285,13 +290,14 @@ def plot(records: Sequence[dict[str, Any]], summary: dict[str, Any], path: Path)
     axes[0].set(ylim=(0, 1.05), ylabel="share of runs on the DP's route", title="learned route = DP's route")
     axes[1].set(ylabel="regret, certainty equivalent (return units)", title="regret against the DP (IQM, 95% interval)")
     for axis in axes:
-        axis.set_xticks(positions, arms)
+        axis.set_xticks(positions, [f"{arm}\n{'/'.join(f'{t:,}' for t in summary[arm]['timesteps'])} steps" for arm in arms])
         axis.set_xlabel("arm")
         axis.grid(alpha=0.3, axis="y")
     handles, labels = axes[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="outside lower center", ncols=2)
     layouts = len({r["spec"]["layout"] for r in records})
-    figure.suptitle(f"Risky path on {layouts} random layouts: each arm against the exact DP, both sides of each switch")
+    sides = "both sides of each switch" if len(drawn) == 2 else f"{drawn[0]} each switch"
+    figure.suptitle(f"Risky path on {layouts} random layouts: each arm against the exact DP, {sides}")
     figure.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(figure)
 
