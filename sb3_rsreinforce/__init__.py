@@ -1,7 +1,8 @@
-"""Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN, RSSAC and RSTD3, for Stable-Baselines3."""
+"""Risk-sensitive REINFORCE (Noorani & Baras, CDC 2021), RSPPO, RSDQN, RSSAC, RSTD3 and RSDDPG, for Stable-Baselines3."""
 
 import sb3_rsreinforce.envs  # noqa: F401  # registers OptimalExecution-v0 with gymnasium
 from sb3_rsreinforce.common.vec_env import GymnasiumVecEnv, make_gymnasium_vec_env
+from sb3_rsreinforce.rsddpg import RSDDPG
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce
@@ -11,6 +12,7 @@ from sb3_rsreinforce.rstd3 import RSTD3
 __version__ = "0.2.0"
 
 __all__ = [
+    "RSDDPG",
     "RSDQN",
     "RSPPO",
     "RSSAC",

@@ -8,7 +8,7 @@ values of ``|beta| * scale`` (:func:`sb3_rsreinforce.common.risk.propose_betas`)
 The pilot is the member at ``beta = 0`` (PPO, DQN, REINFORCE exactly) with the shipped zoo entry's other settings,
 built the way ``rsreinforce-zoo train`` builds it, for ``--pilot-steps`` (default: a tenth of the entry's budget).
 What it measures: RSPPO's GAE advantages of the last rollouts, RSReinforce's episode returns (the last 100
-episodes), RSDQN's and RSSAC's TD errors ``y - Q(s, a)`` on its replay buffer.
+episodes), the TD errors ``y - Q(s, a)`` of RSDQN, RSSAC, RSTD3 and RSDDPG on its replay buffer.
 """
 
 import argparse
@@ -35,7 +35,14 @@ from sb3_rsreinforce.common.risk import BETA_TARGETS, propose_betas
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsreinforce import RSReinforce
 
-QUANTITIES = {"rsreinforce": "return", "rsppo": "advantage", "rsdqn": "td_error", "rssac": "td_error", "rstd3": "td_error"}
+QUANTITIES = {
+    "rsreinforce": "return",
+    "rsppo": "advantage",
+    "rsdqn": "td_error",
+    "rssac": "td_error",
+    "rstd3": "td_error",
+    "rsddpg": "td_error",
+}
 """What beta multiplies in each member's exponential, as :func:`pilot_samples` names it."""
 PILOT_SAMPLES = 10_000
 """How many advantages or TD errors are kept: the last rollouts' (at least this many), or this many transitions of an
@@ -79,8 +86,9 @@ def replay_sample(model: OffPolicyAlgorithm) -> ReplayBufferSamples:
 
 def twin_critic_errors(model: SAC | TD3, data: ReplayBufferSamples) -> np.ndarray:
     """
-    The TD errors of both critics of SAC (RSSAC) or TD3 (RSTD3) against their parent's target: SAC's soft target with
-    one next action sampled from the policy, TD3's with its clipped smoothing noise on the target actor's action.
+    The TD errors of each critic of SAC (RSSAC) or TD3 (RSTD3; DDPG's and RSDDPG's one) against their parent's target:
+    SAC's soft target with one next action sampled from the policy, TD3's with its clipped smoothing noise on the target
+    actor's action.
     """
     with th.no_grad():
         if isinstance(model, SAC):
@@ -102,8 +110,8 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
     """
     What beta multiplies, from a risk-neutral model after its pilot run (``learn``): the last 100 episode returns of
     RSReinforce (its Monitor's), the GAE advantages of PPO, A2C or RSPPO (those ``advantages`` kept, else the last
-    rollout's), or the TD errors of RSDQN, or of SAC, RSSAC, TD3 and RSTD3 (both critics, :func:`twin_critic_errors`),
-    on ``PILOT_SAMPLES`` transitions of its replay buffer.
+    rollout's), or the TD errors of RSDQN, or of SAC, RSSAC, TD3, RSTD3, DDPG and RSDDPG (each critic,
+    :func:`twin_critic_errors`), on ``PILOT_SAMPLES`` transitions of its replay buffer.
 
     :param model: the pilot, at ``beta == 0`` (or an SB3 on-policy parent), after ``learn``
     :param advantages: the callback that was passed to the on-policy pilot's ``learn``
@@ -133,7 +141,8 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
         return "td_error", twin_critic_errors(model, replay_sample(model))
     kind = type(model).__name__
     raise TypeError(
-        f"pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC, RSSAC, TD3 or RSTD3, got {kind}"
+        "pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC, RSSAC, TD3, RSTD3, DDPG or "
+        f"RSDDPG, got {kind}"
     )
 
 

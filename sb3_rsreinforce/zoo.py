@@ -1,6 +1,6 @@
 """
-RSReinforce, RSPPO, RSDQN, RSSAC and RSTD3 as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``, ``rsppo``,
-``rsdqn``, ``rssac`` and ``rstd3``.
+RSReinforce, RSPPO, RSDQN, RSSAC, RSTD3 and RSDDPG as RL Zoo (rl_zoo3) algorithms named ``rsreinforce``,
+``rsppo``, ``rsdqn``, ``rssac``, ``rstd3`` and ``rsddpg``.
 
 rl_zoo3 has no plugin mechanism: ``--algo`` choices come from the dict ``ALGOS`` when a script starts, and
 hyperparameter tuning looks samplers and converters up in ``HYPERPARAMS_SAMPLER`` / ``HYPERPARAMS_CONVERTER``.
@@ -18,7 +18,7 @@ one, and :func:`main` then hands over to rl_zoo3's own scripts with all of their
     python -m sb3_rsreinforce.zoo train ...
 
 Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.yml``, ``rsppo.yml``, ``rsdqn.yml``,
-``rssac.yml`` or ``rstd3.yml`` (package data). ``train`` and ``enjoy`` run with one torch thread unless
+``rssac.yml``, ``rstd3.yml`` or ``rsddpg.yml`` (package data). ``train`` and ``enjoy`` run with one torch thread unless
 ``--num-threads`` is given. A ``train`` that fails before a model is saved removes the experiment folder it created.
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 from torch import nn
 
 from sb3_rsreinforce.common.extras import MissingExtraError, is_installed, require_extra
+from sb3_rsreinforce.rsddpg import RSDDPG
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
@@ -54,6 +55,7 @@ ALGO = "rsreinforce"
 """The default ``--algo``."""
 CONFIG_FILES = {
     ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml", "rstd3": "rstd3.yml",
+    "rsddpg": "rsddpg.yml",
 }  # fmt: skip
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 SCRIPTS = {"train": "rl_zoo3.train", "enjoy": "rl_zoo3.enjoy", "record-video": "rl_zoo3.record_video"}
@@ -180,7 +182,8 @@ def sample_rssac_params(trial: "optuna.Trial", n_actions: int, n_envs: int, addi
 
 def sample_rstd3_params(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
-    Optuna sampler for RSTD3: rl_zoo3's TD3 sampler, plus beta (:func:`with_beta`).
+    Optuna sampler for RSTD3 and RSDDPG (rl_zoo3 samples DDPG with its TD3 sampler too): rl_zoo3's TD3 sampler, plus
+    beta (:func:`with_beta`).
 
     :param trial: the Optuna trial
     :param n_actions: passed on to rl_zoo3's TD3 sampler
@@ -201,7 +204,7 @@ def converted_with_beta(convert: Callable[[dict[str, Any]], dict[str, Any]], sam
 
 def convert_off_policy_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     """
-    Turn a trial's raw parameters into RSDQN, RSSAC or RSTD3 keyword arguments (rl_zoo3 uses this for ``--trial-id``):
+    Turn a trial's raw parameters into RSDQN, RSSAC, RSTD3 or RSDDPG keyword arguments (rl_zoo3 uses this for ``--trial-id``):
     rl_zoo3's off-policy converter, plus beta.
 
     :param sampled_params: ``trial.params``
@@ -244,20 +247,21 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
 
 def register() -> None:
     """
-    Add ``rsreinforce``, ``rsppo``, ``rsdqn``, ``rssac`` and ``rstd3`` to rl_zoo3's ``ALGOS``, ``HYPERPARAMS_SAMPLER`` and
-    ``HYPERPARAMS_CONVERTER``, in place, in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import
-    them by name).
+    Add ``rsreinforce``, ``rsppo``, ``rsdqn``, ``rssac``, ``rstd3`` and ``rsddpg`` to rl_zoo3's ``ALGOS``,
+    ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER``, in place, in every loaded rl_zoo3 module holding one of them
+    (rl_zoo3's scripts import them by name).
     """
     for name in ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy"):
         importlib.import_module(name)
     entries: dict[str, dict[str, Any]] = {
-        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3},
+        "ALGOS": {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG},
         "HYPERPARAMS_SAMPLER": {
             ALGO: sample_rsreinforce_params,
             "rsppo": sample_rsppo_params,
             "rsdqn": sample_rsdqn_params,
             "rssac": sample_rssac_params,
             "rstd3": sample_rstd3_params,
+            "rsddpg": sample_rstd3_params,
         },
         "HYPERPARAMS_CONVERTER": {
             ALGO: convert_rsreinforce_params,
@@ -265,6 +269,7 @@ def register() -> None:
             "rsdqn": convert_off_policy_params,
             "rssac": convert_off_policy_params,
             "rstd3": convert_off_policy_params,
+            "rsddpg": convert_off_policy_params,
         },
     }
     for module_name, module in list(sys.modules.items()):

@@ -1,8 +1,8 @@
 """
 SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's, RSDQN in
-DQN's, RSSAC in SAC's, RSTD3 in TD3's, at two betas each. Every test file of SB3's sdist by default: the plugin keeps
-the tests that build the parent, so a file that never builds it runs nothing. Opt-in and slow (about 12 minutes),
-outside the test suite: ``make sb3-tests``.
+DQN's, RSSAC in SAC's, RSTD3 in TD3's, RSDDPG in DDPG's, at two betas each. Every test file of SB3's sdist by
+default: the plugin keeps the tests that build the parent, so a file that never builds it runs nothing. Opt-in and
+slow (about 12 minutes), outside the test suite: ``make sb3-tests``.
 
     python tests/sb3_suite.py [--algos rsreinforce rsppo] [--betas -0.01 0] [--files test_sde.py ...] [--json out.json]
 
@@ -69,6 +69,7 @@ EXPECTED = {
     },
     "rssac": {NOT_AN_IMAGE},
     "rstd3": {NOT_AN_IMAGE},
+    "rsddpg": set(),  # SB3's test_cnn.py builds TD3, not DDPG
 }
 """Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
 

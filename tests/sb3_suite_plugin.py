@@ -2,7 +2,7 @@
 A pytest plugin for ``tests/sb3_suite.py``: SB3's own tests, with one of our algorithms in its SB3 parent's place.
 
 ``SB3_SUITE_ALGO`` names ours (``rsreinforce``, in A2C's place; ``rsppo``, in PPO's; ``rsdqn``, in DQN's; ``rssac``, in SAC's;
-``rstd3``, in TD3's),
+``rstd3``, in TD3's; ``rsddpg``, in DDPG's),
 ``SB3_SUITE_BETA`` its beta.
 Loaded with ``-p`` before SB3's test modules import ``stable_baselines3``'s names, it rebinds the parent's name there,
 so every ``A2C(...)`` or ``PPO(...)`` of the tests builds ours; then only the tests that use that name are kept.
@@ -16,7 +16,7 @@ import pytest
 import stable_baselines3
 from stable_baselines3 import A2C, PPO
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
+from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
 
 BETA = float(os.environ.get("SB3_SUITE_BETA", "-0.01"))
 
@@ -63,12 +63,20 @@ class RSTD3InTD3sPlace(RSTD3):
         super().__init__(*args, **{"beta": BETA, **kwargs})
 
 
+class RSDDPGInDDPGsPlace(RSDDPG):
+    """RSDDPG with ``SB3_SUITE_BETA`` for its beta: DDPG's arguments mean the same for it."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **{"beta": BETA, **kwargs})
+
+
 PLACES = {
     "rsreinforce": ("A2C", RSReinforceInA2CsPlace),
     "rsppo": ("PPO", RSPPOInPPOsPlace),
     "rsdqn": ("DQN", RSDQNInDQNsPlace),
     "rssac": ("SAC", RSSACInSACsPlace),
     "rstd3": ("TD3", RSTD3InTD3sPlace),
+    "rsddpg": ("DDPG", RSDDPGInDDPGsPlace),
 }
 PARENT, OURS = PLACES[os.environ.get("SB3_SUITE_ALGO", "rsreinforce")]
 setattr(stable_baselines3, PARENT, OURS)
@@ -91,4 +99,12 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     items[:] = kept
 
 
-__all__ = ["PPO", "RSDQNInDQNsPlace", "RSPPOInPPOsPlace", "RSReinforceInA2CsPlace", "RSSACInSACsPlace", "RSTD3InTD3sPlace"]
+__all__ = [
+    "PPO",
+    "RSDDPGInDDPGsPlace",
+    "RSDQNInDQNsPlace",
+    "RSPPOInPPOsPlace",
+    "RSReinforceInA2CsPlace",
+    "RSSACInSACsPlace",
+    "RSTD3InTD3sPlace",
+]

@@ -7,7 +7,7 @@ import pytest
 import torch as th
 from stable_baselines3 import DQN, PPO, SAC, TD3
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce
+from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSReinforce
 from sb3_rsreinforce.beta_choice import RolloutAdvantages, choose_beta, pilot_samples
 from sb3_rsreinforce.common.risk import propose_betas
 
@@ -104,6 +104,20 @@ def test_a_td3_pilot_measures_both_critics_td_errors_against_td3s_smoothed_targe
     monkeypatch.setattr(model.replay_buffer, "sample", lambda n, env=None: data)
     th.manual_seed(2)  # the same noise
     np.testing.assert_allclose(pilot_samples(model)[1], expected, rtol=1e-6, atol=1e-6)
+
+
+def test_an_rsddpg_pilot_measures_its_one_critics_td_errors_against_ddpgs_unsmoothed_target(monkeypatch):
+    model = RSDDPG("MlpPolicy", "Pendulum-v1", learning_starts=50, buffer_size=1000, seed=0, device="cpu", beta=0.0)
+    model.learn(100)
+    quantity, errors = pilot_samples(model)
+    assert quantity == "td_error" and errors.shape == (model.replay_buffer.size(),)  # one critic
+    data = model.replay_buffer.sample(1)
+    with th.no_grad():  # by hand: the target actor's own action, no noise
+        [next_q] = model.critic_target(data.next_observations, model.actor_target(data.next_observations))
+        [q] = model.critic(data.observations, data.actions)
+        expected = float(data.rewards) + (1 - float(data.dones)) * model.gamma * float(next_q) - float(q)
+    monkeypatch.setattr(model.replay_buffer, "sample", lambda n, env=None: data)
+    np.testing.assert_allclose(pilot_samples(model)[1], [expected], rtol=1e-6, atol=1e-6)
 
 
 def test_a_pilot_must_be_risk_neutral_and_of_a_known_family():

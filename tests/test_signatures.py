@@ -3,11 +3,11 @@
 import inspect
 
 import pytest
-from stable_baselines3 import DQN, PPO, SAC, TD3
+from stable_baselines3 import DDPG, DQN, PPO, SAC, TD3
 
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSTD3
+from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3
 
-SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3)]
+SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3), (RSDDPG, DDPG)]
 """Every (risk-sensitive member, SB3 parent) pair."""
 
 

@@ -15,7 +15,7 @@ import yaml
 from stable_baselines3.common.utils import ConstantSchedule
 
 import sb3_rsreinforce.zoo as zoo
-from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
+from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -233,14 +233,14 @@ def test_rstd3_sampler_and_converter():
 
 CONTINUOUS = [
     (algo, env_id)
-    for algo in ("rssac", "rstd3")
+    for algo in ("rssac", "rstd3", "rsddpg")
     for env_id in yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())
 ]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("algo", "env_id"), CONTINUOUS)
-def test_every_rssac_and_rstd3_entry_builds_its_model_through_the_zoo_from_the_shipped_config(
+def test_every_rssac_rstd3_and_rsddpg_entry_builds_its_model_through_the_zoo_from_the_shipped_config(
     algo, env_id, tmp_path, monkeypatch
 ):
     import rl_zoo3.exp_manager
@@ -251,9 +251,12 @@ def test_every_rssac_and_rstd3_entry_builds_its_model_through_the_zoo_from_the_s
     model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())[env_id]
     parent = algo.removeprefix("rs")
     parent_entry = yaml.safe_load((Path(rl_zoo3.exp_manager.__file__).parent / "hyperparams" / f"{parent}.yml").read_text())
-    assert type(model) is {"rssac": RSSAC, "rstd3": RSTD3}[algo] and model.beta == entry["beta"] and model.beta < 0
+    assert type(model) is {"rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG}[algo]
+    assert model.beta == entry["beta"] and model.beta < 0
     assert {key: value for key, value in entry.items() if key != "beta"} == parent_entry[env_id]  # rl_zoo3's, plus beta
     assert (model.gamma, model.batch_size) == (entry.get("gamma", 0.99), entry.get("batch_size", 256))
+    if algo == "rsddpg":  # DDPG's settings of TD3's tricks
+        assert (model.policy_delay, model.target_noise_clip, len(model.critic.q_networks)) == (1, 0.0, 1)
 
 
 @pytest.mark.slow

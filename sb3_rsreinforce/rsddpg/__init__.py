@@ -1,0 +1,3 @@
+from sb3_rsreinforce.rsddpg.rsddpg import RSDDPG
+
+__all__ = ["RSDDPG"]
