@@ -21,3 +21,8 @@ python -m sb3_rsreinforce.experiments lunar-wind --seeds 10 --workers 2 \
 rsreinforce-zoo risk-eval --env LunarLander-v3 --algo ppo ppo rsppo rsppo \
     -f "$out/zoo/ppo__seed0" "$out/zoo/ppo__seed1" "$out/zoo/rsppo_beta-0.029__seed0" "$out/zoo/rsppo_beta-0.029__seed1" \
     -n 100 --failure-info crashed -o "$out/risk_eval_example"
+
+# 4. Why RSDQN's critic diverges at t = 1 (issue 32, in progress): RSDQN probed on the replay buffer every 250 steps
+#    until the guard stops it, with the shipped entry and with each of four candidate remedies, 3 seeds each.
+python -m sb3_rsreinforce.experiments critic-divergence --arms linex normalized double_q polyak small_lr --seeds 3 \
+    --workers 2 --out docs/results/rsdqn/critic_divergence

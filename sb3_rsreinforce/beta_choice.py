@@ -12,10 +12,7 @@ episodes), the TD errors ``y - Q(s, a)`` of RSDQN, RSSAC, RSTD3 and RSDDPG on it
 """
 
 import argparse
-import contextlib
-import io
 import json
-import tempfile
 from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
@@ -202,18 +199,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def build_pilot(algo: str, env_id: str, config: str, env_kwargs: dict[str, Any], pilot_steps: int | None, seed: int) -> Any:
     """:return: the zoo's model for ``algo`` on ``env_id`` at ``beta = 0`` (with the entry's other settings), and its budget"""
-    from rl_zoo3.exp_manager import ExperimentManager
+    from sb3_rsreinforce.zoo import zoo_model
 
-    with tempfile.TemporaryDirectory() as folder, contextlib.redirect_stdout(io.StringIO()):  # rl_zoo3 prints its config
-        manager = ExperimentManager(
-            argparse.Namespace(), algo, env_id, folder, n_timesteps=0, eval_freq=-1, hyperparams={"beta": 0.0},
-            env_kwargs=env_kwargs, seed=seed, verbose=0, device="cpu", config=config,
-        )  # fmt: skip
-        built = manager.setup_experiment()
-    assert built is not None  # None only when optimising hyperparameters
-    model = built[0]
-    steps = pilot_steps if pilot_steps is not None else max(1, manager.n_timesteps // 10)
-    return model, steps
+    model, budget = zoo_model(algo, env_id, config, {"beta": 0.0}, env_kwargs, seed)
+    return model, pilot_steps if pilot_steps is not None else max(1, budget // 10)
 
 
 def main(argv: Sequence[str]) -> None:

@@ -23,17 +23,20 @@ Without ``--conf-file``, ``train`` reads the shipped ``zoo_configs/rsreinforce.y
 Needs ``pip install "sb3-rsreinforce[zoo]"``; without it the command says so in one line.
 """
 
+import argparse
 import csv
 import importlib
+import io
 import os
 import random
 import re
 import runpy
 import shutil
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager, nullcontext, redirect_stdout
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -243,6 +246,28 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
             "activation_fn": ACTIVATIONS[sampled_params["activation_fn"]],
         },
     }
+
+
+def zoo_model(
+    algo: str, env_id: str, config: str, hyperparams: dict[str, Any], env_kwargs: dict[str, Any], seed: int
+) -> tuple[Any, int]:
+    """
+    The model that ``rsreinforce-zoo train`` would build, in this process: rl_zoo3's ``ExperimentManager`` with the
+    ``config`` file's entry for ``env_id``, ``hyperparams`` over it, on the CPU, without training it.
+
+    :return: the model and the entry's budget (``n_timesteps``)
+    """
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    register()
+    with tempfile.TemporaryDirectory() as folder, redirect_stdout(io.StringIO()):  # rl_zoo3 prints its config
+        manager = ExperimentManager(
+            argparse.Namespace(), algo, env_id, folder, n_timesteps=0, eval_freq=-1, hyperparams=hyperparams,
+            env_kwargs=env_kwargs, seed=seed, verbose=0, device="cpu", config=config,
+        )  # fmt: skip
+        built = manager.setup_experiment()
+    assert built is not None  # None only when optimising hyperparameters
+    return built[0], manager.n_timesteps
 
 
 def register() -> None:

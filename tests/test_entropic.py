@@ -14,7 +14,13 @@ import pytest
 import torch as th
 
 from sb3_rsreinforce import RSReinforce
-from sb3_rsreinforce.common.entropic import linex_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
+from sb3_rsreinforce.common.entropic import (
+    critic_loss,
+    linex_loss,
+    risk_sensitive_advantage,
+    td_sums_before,
+    tilting_weights,
+)
 from sb3_rsreinforce.common.maths import ExponentialWeightError
 from sb3_rsreinforce.common.risk import certainty_equivalent
 from tests import tiny_mdp
@@ -139,6 +145,33 @@ def test_a_tabular_critic_trained_on_enumerated_data_converges_to_the_exact_valu
                 critic[t, s] += 0.5 * p @ risk_sensitive_advantage(targets - critic[t, s], beta)
     np.testing.assert_allclose(critic, exact, atol=1e-6)
     assert np.abs(exact[:HORIZON] - exact_values(0.0, gamma)[:HORIZON]).max() > 0.05  # beta matters here
+
+
+@pytest.mark.parametrize("beta", [-0.7, 0.4])
+def test_normalized_weights_divide_the_critics_gradient_by_the_batch_mean_of_exp_beta_u(beta):
+    values = th.tensor([0.5, -1.0, 2.0, 0.0], dtype=th.float64, requires_grad=True)
+    targets = th.tensor([3.0, -2.0, 0.5, 0.0], dtype=th.float64)
+    [plain] = th.autograd.grad(critic_loss(targets - values, beta), [values])
+    [normalized] = th.autograd.grad(critic_loss(targets - values, beta, normalize_weights=True), [values])
+    u = (targets - values).detach().numpy()
+    by_hand = -2 * np.expm1(beta * u) / (beta * 4)  # the LinEx gradient in each V_i, of the batch's mean
+    np.testing.assert_allclose(plain.numpy(), by_hand, rtol=1e-6)
+    np.testing.assert_allclose(normalized.numpy(), by_hand / np.exp(beta * u).mean(), rtol=1e-6)
+
+
+@pytest.mark.parametrize("beta", BETAS)
+def test_a_tabular_critic_with_normalized_weights_converges_to_the_same_exact_value(beta):
+    # Each state's whole expected update divided by its mean exp(beta u): the step shrinks where the weights are
+    # large, and its zero, where that mean is 1, stays the exact value.
+    gamma, exact = 0.9, exact_values(beta, 0.9)
+    critic = np.zeros((HORIZON + 1, 2))
+    for _ in range(300):
+        for t in range(HORIZON):
+            for s in (0, 1):
+                targets, p = one_step_outcomes(critic, t, s, gamma)
+                scale = p @ np.exp(beta * (targets - critic[t, s]))
+                critic[t, s] += 0.5 * p @ risk_sensitive_advantage(targets - critic[t, s], beta) / scale
+    np.testing.assert_allclose(critic, exact, atol=1e-6)
 
 
 def actor_comparison(beta: float, gamma: float, tilt: bool, discount: bool, gae_lambda: float) -> tuple[float, float]:

@@ -16,6 +16,7 @@ from sb3_rsreinforce.experiments.runner import read_records
 from sb3_rsreinforce.experiments.studies import (
     STUDIES,
     beta_choice,
+    critic_divergence,
     defaults,
     execution,
     execution_options,
@@ -51,6 +52,7 @@ COMMITTED = [
     (execution_options, "risk/execution_options", ("summary.md", "summary.json")),
     (risky_layouts, "risk/risky_layouts", ("summary.md", "summary.json")),
     (risky_layouts, "risk/risky_layouts_rsppo", ("summary.md", "summary.json")),
+    (critic_divergence, "rsdqn/critic_divergence", ("summary.md", "summary.json")),
 ]
 
 
@@ -63,6 +65,7 @@ FIGURES = {
     lunar_wind: ("plot_wind_sweep",),
     execution: ("plot",),
     risky_layouts: ("plot",),
+    critic_divergence: ("plot",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
@@ -136,6 +139,7 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     assert set(STUDIES) == {
         "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
         "gaussian-choice", "lunar-wind", "beta-choice", "execution", "execution-options", "risky-layouts",
+        "critic-divergence",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
         args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])

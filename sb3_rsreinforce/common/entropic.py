@@ -108,13 +108,19 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
     return np.exp(exponents)
 
 
-def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
+def critic_loss(errors: th.Tensor, beta: float, normalize_weights: bool = False) -> th.Tensor:
     """
     Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
     ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
 
+    Its gradient in ``V_i`` is ``-2 (exp(beta u_i) - 1) / (beta n)``: each error's weight is exponential in it. With
+    ``normalize_weights`` the loss is divided by the batch's mean ``exp(beta u)`` (held constant), so the gradient is
+    the same direction at a bounded scale; a batch-wide factor leaves the zero of a whole batch's gradient where it
+    was (the mean ``exp(beta u)`` is 1 there).
+
     :param errors: ``y - V``, the critic's targets minus its predictions
     :param beta: the risk parameter
+    :param normalize_weights: divide by the batch's mean ``exp(beta u)`` (ignored at ``beta == 0``)
     :return: a scalar tensor, float32
     :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
     """
@@ -122,7 +128,10 @@ def critic_loss(errors: th.Tensor, beta: float) -> th.Tensor:
         return (errors**2).mean()
     u = beta * errors.double()
     check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
-    return (2 * (th.expm1(u) - u).mean() / beta**2).float()
+    loss = 2 * (th.expm1(u) - u).mean() / beta**2
+    if normalize_weights:
+        loss = loss / th.exp(u.detach()).mean()
+    return loss.float()
 
 
 def soft_max_ce(targets: np.ndarray, probabilities: np.ndarray, beta: float, axis: int = -1) -> np.ndarray:

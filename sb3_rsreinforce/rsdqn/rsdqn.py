@@ -37,8 +37,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     logged as ``train/grad_norm`` either way. Overflow of ``exp(beta u)`` raises
     :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
 
-    Every parameter but ``beta``, ``double_q``, ``clip_gradients`` and ``cvar_alpha`` is DQN's, in DQN's order, so a
-    positional call means what it means for DQN (see SB3's DQN for its paper and code). Those four are keyword-only.
+    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights`` and ``cvar_alpha`` is DQN's,
+    in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its paper and code). Those five
+    are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -75,6 +76,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         the target network values (``beta != 0``; DQN's own target at ``beta == 0``)
     :param clip_gradients: Clip the LinEx gradient's norm to ``max_grad_norm`` as DQN clips its Huber gradient. Off by
         default: clipping moves the fixed point off the certainty equivalent
+    :param normalize_weights: Divide each batch's LinEx loss by the batch's mean ``exp(beta u)``: the gradient's
+        direction is kept and its scale bounded (see :func:`~sb3_rsreinforce.common.entropic.critic_loss`). Off by
+        default
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -84,6 +88,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
+
+    normalize_weights: bool = False
+    """The class's default, for models saved before the option existed (``load`` sets what a file holds)."""
 
     def __init__(
         self,
@@ -117,11 +124,13 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         beta: float = -0.01,
         double_q: bool = False,
         clip_gradients: bool = False,
+        normalize_weights: bool = False,
         cvar_alpha: float = 0.1,
     ) -> None:
         self.beta = check_real("beta", beta)
         self.double_q = check_bool("double_q", double_q)
         self.clip_gradients = check_bool("clip_gradients", clip_gradients)
+        self.normalize_weights = check_bool("normalize_weights", normalize_weights)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
@@ -193,7 +202,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             target_q_values = self.td_targets(replay_data)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
-            loss = critic_loss(target_q_values - current_q_values, self.beta)
+            loss = critic_loss(target_q_values - current_q_values, self.beta, self.normalize_weights)
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
@@ -218,6 +227,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "target_update_interval": self.target_update_interval,
             "double_q": self.double_q,
             "clip_gradients": self.clip_gradients,
+            "normalize_weights": self.normalize_weights,
         }
 
     def learn(

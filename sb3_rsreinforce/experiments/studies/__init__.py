@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 
 from sb3_rsreinforce.experiments.studies import (
     beta_choice,
+    critic_divergence,
     defaults,
     execution,
     execution_options,
@@ -62,5 +63,6 @@ STUDIES: dict[str, Command] = {
     "execution": command(execution),
     "execution-options": command(execution_options),
     "risky-layouts": command(risky_layouts),
+    "critic-divergence": command(critic_divergence),
 }
 """Every study by its command name."""

@@ -1,0 +1,305 @@
+"""
+Why RSDQN's LinEx critic diverges on windy LunarLander at strong risk aversion (issue 32): the critic's TD errors,
+``exp(beta u)`` and the Q-values, measured on the replay buffer every ``PROBE_EVERY`` steps of training until the
+guard (:class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`) stops it or the budget ends.
+
+Each run builds RSDQN as ``rsreinforce-zoo train`` does (the shipped ``LunarLander-v3`` entry of
+``zoo_configs/rsdqn.yml``, with ``enable_wind=True`` and the run's beta; lunar-wind's arms), and trains it with a
+probe: at each probe, ``PROBE_SAMPLES`` transitions drawn from the replay buffer with the probe's own generator
+(training's random state is saved and restored around it), their DQN targets ``y`` (the run's target network) and
+errors ``u = y - Q(s, a)``. Per probe: the quantiles of ``u``, the largest ``beta u``, ``log mean exp(beta u)``
+(0 at the LinEx fixed point), the share of the LinEx gradient's weight ``|exp(beta u) - 1|`` that the largest 1% of
+the transitions carry, the mean and largest ``Q(s, a)`` and the mean target, and the norm of the LinEx gradient on
+that batch.
+
+    python -m sb3_rsreinforce.experiments critic-divergence --seeds 3 --workers 2 \\
+        --out docs/results/rsdqn/critic_divergence
+
+Writes ``summary.json`` (per arm and beta: the seeds, how many diverged and at which step, and each seed's probes),
+``summary.md`` and ``probes.png`` (per arm and seed: the largest and smallest ``u`` and the mean Q against steps).
+"""
+
+import argparse
+import contextlib
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
+
+HELP = "issue 32: RSDQN's critic on windy LunarLander, probed until it diverges (TD errors' tail, exp(beta u), Q drift)"
+OUT = "runs/critic_divergence"
+EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)),)
+
+ENV = "LunarLander-v3"
+ENV_KWARGS = {"enable_wind": True}
+BETAS = (-0.081,)
+"""lunar-wind's strongest RSDQN arm (``|beta| * scale`` 1, choose-beta's proposal), where 10 of 10 seeds diverged."""
+ARMS: dict[str, dict[str, Any]] = {
+    "linex": {},
+    "normalized": {"normalize_weights": True},
+    "double_q": {"double_q": True},
+    "polyak": {"tau": 0.005, "target_update_interval": 1},
+    "small_lr": {"learning_rate": 1e-4},
+}
+"""Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
+their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
+a learning rate of 1e-4 in place of 6.3e-4."""
+TIMESTEPS = 20_000
+"""lunar-wind's seeds diverged after 5k to 13k steps."""
+PROBE_EVERY = 250
+PROBE_SAMPLES = 4096
+QUANTILES = (0.0, 0.001, 0.01, 0.5, 0.99, 1.0)
+EXTREMES = 5
+
+
+def probe(model: Any, rng: np.random.Generator) -> dict[str, Any]:
+    """
+    The critic's errors on ``PROBE_SAMPLES`` transitions of the replay buffer (see the module's docstring).
+
+    :param model: an RSDQN with at least one transition stored
+    :param rng: the probe's own generator (training's NumPy state is restored after the buffer's sampling)
+    :return: one probe's numbers, rounded for the record
+    """
+    import torch as th
+
+    from sb3_rsreinforce.common.entropic import critic_loss
+    from sb3_rsreinforce.common.maths import ExponentialWeightError
+
+    buffer = model.replay_buffer
+    indices = rng.integers(0, buffer.size(), size=PROBE_SAMPLES)
+    state = np.random.get_state()
+    try:
+        data = buffer._get_samples(indices, env=model._vec_normalize_env)
+    finally:
+        np.random.set_state(state)
+    targets = model.td_targets(data)
+    q = th.gather(model.q_net(data.observations), dim=1, index=data.actions.long())
+    errors = targets - q
+    parameters = [p for p in model.q_net.parameters() if p.requires_grad]
+    norm = None  # where the guard's error stops the LinEx loss, the probe keeps the exponent instead
+    with contextlib.suppress(ExponentialWeightError):
+        gradient = th.autograd.grad(critic_loss(errors, model.beta), parameters)
+        norm = float(th.linalg.vector_norm(th.cat([g.double().ravel() for g in gradient])))
+    q, targets = q.detach(), targets.detach()
+    u = errors.detach().double().cpu().numpy().ravel()
+    exponents = model.beta * u
+    top = float(np.max(exponents))
+    weights = np.abs(np.expm1(exponents))
+    largest = np.sort(weights)[::-1][: max(1, PROBE_SAMPLES // 100)]
+    return {
+        "step": int(model.num_timesteps),
+        "u_quantiles": [round(float(x), 3) for x in np.quantile(u, QUANTILES)],
+        "max_beta_u": round(top, 3),
+        "log_mean_exp_beta_u": round(float(top + np.log(np.mean(np.exp(exponents - top)))), 4),
+        "top1_weight_share": round(float(largest.sum() / weights.sum()), 4) if weights.sum() > 0 else 0.0,
+        "q_mean": round(float(q.mean()), 3),
+        "q_max": round(float(q.max()), 3),
+        "target_mean": round(float(targets.mean()), 3),
+        "grad_norm": None if norm is None else round(norm, 3),
+        "extremes": extremes(u, data),
+    }
+
+
+def extremes(u: np.ndarray, data: Any) -> dict[str, list[list[float]]]:
+    """
+    The ``EXTREMES`` transitions of a probe with the smallest and the largest error: each ``[u, reward, done]``, to
+    tell whether a crash's -100 (a terminal) or a bootstrapped step carries the tail.
+    """
+    rewards = data.rewards.cpu().numpy().ravel()
+    dones = data.dones.cpu().numpy().ravel()
+    order = np.argsort(u)
+    pick = {"smallest": order[:EXTREMES], "largest": order[::-1][:EXTREMES]}
+    return {
+        side: [[round(float(u[i]), 2), round(float(rewards[i]), 2), float(dones[i])] for i in indices]
+        for side, indices in pick.items()
+    }
+
+
+@dataclass(frozen=True)
+class DivergenceRun:
+    """RSDQN, one arm at one beta with one seed, on windy LunarLander with the probe."""
+
+    arm: str
+    beta: float
+    seed: int
+    timesteps: int = TIMESTEPS
+
+    @property
+    def name(self) -> str:
+        return f"{self.arm}__beta{self.beta:g}__seed{self.seed}__{self.timesteps}steps"
+
+    def path(self, out: Path) -> Path:
+        return out / "runs" / self.arm / f"{self.name}.json"
+
+    def train(self, out: Path) -> dict[str, Any]:
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        from sb3_rsreinforce.common.maths import ExponentialWeightError
+
+        model = build(self.beta, ARMS[self.arm], self.seed)
+        probes: list[dict[str, Any]] = []
+        rng = np.random.default_rng(10_000 + self.seed)
+
+        class Probe(BaseCallback):
+            def _on_step(self) -> bool:
+                if self.num_timesteps % PROBE_EVERY == 0 and model.replay_buffer.size() > 0:
+                    probes.append(probe(model, rng))
+                return True
+
+        start = time.perf_counter()
+        error = None
+        try:
+            model.learn(self.timesteps, callback=Probe())
+        except ExponentialWeightError as caught:
+            error = str(caught)
+            probes.append(probe(model, rng))  # where it stopped
+        finally:
+            model.env.close()
+        return {
+            "spec": asdict(self),
+            "train_seconds": round(time.perf_counter() - start, 1),
+            "steps": int(model.num_timesteps),
+            "diverged": error,
+            "probes": probes,
+        }
+
+    def is_complete(self, record: dict[str, Any]) -> bool:
+        return "probes" in record
+
+
+RUN = DivergenceRun
+
+
+def build(beta: float, kwargs: dict[str, Any], seed: int) -> Any:
+    """:return: the zoo's RSDQN for windy LunarLander at ``beta`` with ``kwargs`` beyond the shipped entry"""
+    import torch as th
+
+    from sb3_rsreinforce.zoo import CONFIG_FILES, config_path, zoo_model
+
+    th.set_num_threads(1)
+    config = str(config_path(CONFIG_FILES["rsdqn"]))
+    return zoo_model("rsdqn", ENV, config, {"beta": beta, **kwargs}, dict(ENV_KWARGS), seed)[0]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arms, betas, seeds and the budget."""
+    parser.add_argument("--arms", nargs="+", choices=list(ARMS), default=list(ARMS))
+    parser.add_argument("--betas", nargs="+", type=float, default=list(BETAS))
+    add_seed_arguments(parser, 3)
+    parser.add_argument("--timesteps", type=int, default=TIMESTEPS, help="training steps per run (or until it diverges)")
+
+
+def runs(args: argparse.Namespace) -> list[DivergenceRun]:
+    """Seed by seed, each arm at each beta."""
+    if any(beta >= 0 for beta in args.betas):
+        raise ValueError(f"--betas must be < 0 (the divergence is risk-averse RSDQN's), got {args.betas}")
+    if args.timesteps < PROBE_EVERY:
+        raise ValueError(f"--timesteps must be >= {PROBE_EVERY} (one probe), got {args.timesteps}")
+    return [
+        DivergenceRun(arm, beta, seed, args.timesteps) for seed in seed_range(args) for arm in args.arms for beta in args.betas
+    ]
+
+
+def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per arm and beta: the seeds, how many diverged and where, and each seed's probes."""
+    summary: dict[str, Any] = {}
+    for record in sorted(records, key=lambda r: (list(ARMS).index(r["spec"]["arm"]), -r["spec"]["beta"], r["spec"]["seed"])):
+        spec = record["spec"]
+        row = summary.setdefault(
+            f"{spec['arm']}__beta{spec['beta']:g}",
+            {"arm": spec["arm"], "beta": spec["beta"], "seeds": 0, "diverged": 0, "diverged_at": [], "cpu_hours": 0.0,
+             "runs": {}},
+        )  # fmt: skip
+        row["seeds"] += 1
+        row["cpu_hours"] = round(row["cpu_hours"] + record["train_seconds"] / 3600, 3)
+        if record["diverged"]:
+            row["diverged"] += 1
+            row["diverged_at"].append(record["steps"])
+        row["runs"][str(spec["seed"])] = {"steps": record["steps"], "diverged": record["diverged"], "probes": record["probes"]}
+    return summary
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """Per arm and seed: where it stopped, and the probes before that (the first, the middle and the last three)."""
+    lines = [
+        f"RSDQN on windy {ENV}, the shipped zoo entry; probes of {PROBE_SAMPLES} replayed transitions every "
+        f"{PROBE_EVERY} steps. u = y - Q(s, a).",
+        "",
+        "| arm | beta | seed | step | u min | u 0.1% | u median | max beta u | log mean exp(beta u) | top 1% weight "
+        "| mean Q | max Q | mean y | grad norm |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in summary.values():
+        for seed, run in row["runs"].items():
+            probes = run["probes"]
+            shown = sorted({0, len(probes) // 2, *range(max(0, len(probes) - 3), len(probes))})
+            for index in shown:
+                p = probes[index]
+                quantiles = p["u_quantiles"]
+                lines.append(
+                    f"| {row['arm']} | {row['beta']:g} | {seed} | {p['step']} | {quantiles[0]:.1f} | {quantiles[1]:.1f} "
+                    f"| {quantiles[3]:.2f} | {p['max_beta_u']:.2f} | {p['log_mean_exp_beta_u']:.3g} "
+                    f"| {p['top1_weight_share']:.2f} | {p['q_mean']:.1f} | {p['q_max']:.1f} | {p['target_mean']:.1f} "
+                    f"| {p['grad_norm'] if p['grad_norm'] is not None else 'overflow'} |"
+                )
+    lines += ["", "| arm | beta | seeds | diverged | at steps | CPU-h |", "| --- | --- | --- | --- | --- | --- |"]
+    for row in summary.values():
+        at = ", ".join(str(s) for s in row["diverged_at"]) or "-"
+        cells = (row["arm"], f"{row['beta']:g}", row["seeds"], row["diverged"], at, f"{row['cpu_hours']:.2f}")
+        lines.append("| " + " | ".join(str(cell) for cell in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(summary: dict[str, Any], path: Path) -> None:
+    """Per arm (columns), each seed's largest and smallest error and its mean Q against training steps (rows)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = (
+        ("largest u: Q far below its target", lambda p: p["u_quantiles"][-1]),
+        ("smallest u: Q far above its target", lambda p: p["u_quantiles"][0]),
+        ("mean Q(s, a)", lambda p: p["q_mean"]),
+    )
+    rows = list(summary.values())
+    figure, axes = plt.subplots(
+        len(panels), len(rows), figsize=(2.9 * len(rows) + 1, 7.5), sharex=True, sharey="row", squeeze=False
+    )
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for column, row in enumerate(rows):
+        for index, (seed, run) in enumerate(row["runs"].items()):
+            steps = [p["step"] for p in run["probes"]]
+            for line, (_, value) in enumerate(panels):
+                values = [value(p) for p in run["probes"]]
+                axis = axes[line, column]
+                axis.plot(steps, values, color=colours[index % len(colours)], label=f"seed {seed}")
+                if run["diverged"]:
+                    axis.plot(steps[-1], values[-1], "x", color="black", markersize=8)
+        title = f"{row['arm']} (beta {row['beta']:g}): {row['diverged']} of {row['seeds']} diverged"
+        axes[0, column].set_title(title, fontsize=9)
+        axes[-1, column].set_xlabel("training steps")
+    for line, (title, _) in enumerate(panels):
+        axes[line, 0].set_ylabel(f"{title}\n(return units)", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles.append(plt.Line2D([], [], marker="x", color="black", linestyle="none"))
+    labels.append("the guard stopped it")
+    figure.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
+    figure.suptitle("RSDQN on windy LunarLander: the critic's errors on replayed transitions, until the guard stops it")
+    figure.tight_layout(rect=(0, 0.05, 1, 1))
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
+    """``summary.md``, ``summary.json`` and ``probes.png``."""
+    summary = summarize(records)
+    write_summary(out, summary_markdown(summary), summary)
+    if summary:
+        plot(summary, out / "probes.png")
+    return summary
