@@ -87,6 +87,28 @@ def test_linex_q_iteration_converges_to_the_entropic_optimum_of_the_grid(beta, g
         np.testing.assert_allclose(np.where(terminal, 0.0, q.max(axis=1)), values, atol=1e-6)
 
 
+def test_the_capped_linex_loss_is_exact_below_its_cap_and_its_tangent_above():
+    errors = th.tensor([1.0, -2.0, -10.0], dtype=th.float64, requires_grad=True)  # beta u: -0.5, 1, 5 at beta -0.5
+    loss = entropic.critic_loss(errors, -0.5, max_exponent=3.0)
+    [gradient] = th.autograd.grad(loss, [errors])
+    exact = [2 * (math.expm1(x) - x) / 0.25 for x in (-0.5, 1.0)]
+    tangent = 2 * (math.expm1(3.0) - 3.0 + math.expm1(3.0) * 2.0) / 0.25  # f(3) + f'(3) (5 - 3)
+    assert loss.item() == pytest.approx((sum(exact) + tangent) / 3, rel=1e-6)
+    # d/du of 2 f(beta u) / beta^2 is 2 f'(beta u) / beta; the third error's weight stops at exp(3) - 1
+    np.testing.assert_allclose(gradient.numpy(), [2 * math.expm1(x) / -0.5 / 3 for x in (-0.5, 1.0, 3.0)], rtol=1e-6)
+
+
+@pytest.mark.parametrize(("beta", "moved"), [(-0.1, 0.0), (-0.5, 6.23)])
+def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_moves_it_where_one_does(beta, moved):
+    # At beta -0.1 no TD error of the optimum has beta u past 1.5, so a cap at 3 changes nothing; at -0.5 the largest
+    # is 3.6, and the capped fixed point's state values are up to 6.23 higher (less averse) than the entropic ones.
+    probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
+    optimum = entropic_optimum(model, beta, 1.0)
+    capped = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, max_exponent=3.0)
+    shift = np.abs(capped.max(axis=1) - optimum.max(axis=1))[~terminal].max()
+    assert shift == pytest.approx(moved, abs=0.01)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("beta", "preferred"), [(-1.0, RiskyChoiceEnv.SAFE), (0.5, RiskyChoiceEnv.RISKY)])
 def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(beta, preferred):
@@ -155,6 +177,8 @@ def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
         ({"beta": "0.1"}, TypeError, "beta"),
         ({"double_q": "yes"}, TypeError, "double_q must be True or False"),
         ({"clip_gradients": 1}, TypeError, "clip_gradients"),
+        ({"normalize_weights": "yes"}, TypeError, "normalize_weights"),
+        ({"max_exponent": 0.0}, ValueError, r"max_exponent must be a finite real number > 0"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
         ({"gamma": 1.5}, ValueError, r"gamma must be in \[0.0, 1.0\]"),
     ],

@@ -19,6 +19,8 @@ only beta times a TD error (or a sum of TD errors) is exponentiated.
   puts on step t (with ``gamma^t``), from the sums of :func:`td_sums_before`.
 """
 
+import math
+
 import numpy as np
 import torch as th
 
@@ -108,7 +110,9 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
     return np.exp(exponents)
 
 
-def critic_loss(errors: th.Tensor, beta: float, normalize_weights: bool = False) -> th.Tensor:
+def critic_loss(
+    errors: th.Tensor, beta: float, normalize_weights: bool = False, max_exponent: float | None = None
+) -> th.Tensor:
     """
     Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
     ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
@@ -116,19 +120,26 @@ def critic_loss(errors: th.Tensor, beta: float, normalize_weights: bool = False)
     Its gradient in ``V_i`` is ``-2 (exp(beta u_i) - 1) / (beta n)``: each error's weight is exponential in it. With
     ``normalize_weights`` the loss is divided by the batch's mean ``exp(beta u)`` (held constant), so the gradient is
     the same direction at a bounded scale; a batch-wide factor leaves the zero of a whole batch's gradient where it
-    was (the mean ``exp(beta u)`` is 1 there).
+    was (the mean ``exp(beta u)`` is 1 there). With ``max_exponent`` the loss goes on linearly past
+    ``beta u = max_exponent``, so no weight exceeds ``exp(max_exponent)``: that moves the fixed point toward the
+    median wherever a target's ``beta u`` passes it (a Huber-like LinEx).
 
     :param errors: ``y - V``, the critic's targets minus its predictions
     :param beta: the risk parameter
     :param normalize_weights: divide by the batch's mean ``exp(beta u)`` (ignored at ``beta == 0``)
+    :param max_exponent: where ``beta u`` passes it, the loss's slope stays ``exp(max_exponent) - 1`` (None: exact)
     :return: a scalar tensor, float32
     :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
     """
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
-    loss = 2 * (th.expm1(u) - u).mean() / beta**2
+    if max_exponent is None:
+        check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
+        loss = 2 * (th.expm1(u) - u).mean() / beta**2
+    else:  # exact up to the cap, then the tangent line
+        capped = u.clamp(max=max_exponent)
+        loss = 2 * (th.expm1(capped) - capped + math.expm1(max_exponent) * (u - capped)).mean() / beta**2
     if normalize_weights:
         loss = loss / th.exp(u.detach()).mean()
     return loss.float()
@@ -257,7 +268,9 @@ def entropic_q_backup(
     return soft_max_ce(q_targets(rewards, terminal, q, gamma, alpha), probabilities, beta)
 
 
-def expected_linex_step(targets: np.ndarray, weights: np.ndarray, q: np.ndarray, beta: float) -> tuple[np.ndarray, np.ndarray]:
+def expected_linex_step(
+    targets: np.ndarray, weights: np.ndarray, q: np.ndarray, beta: float, max_exponent: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """
     The expected negative gradient of the LinEx loss ``L(u) = (exp(beta u) - 1 - beta u) / beta^2`` of the TD errors
     ``u = y - Q(s, a)`` (the target held fixed, as DQN and SAC hold it): ``E[(exp(beta u) - 1) / beta]`` per (s, a),
@@ -268,9 +281,13 @@ def expected_linex_step(targets: np.ndarray, weights: np.ndarray, q: np.ndarray,
     :param weights: the outcomes' probabilities, the same shape
     :param q: ``Q[s, a]``
     :param beta: the risk parameter
+    :param max_exponent: :func:`critic_loss`'s cap: ``exp(beta u)`` taken at ``min(beta u, max_exponent)``
     :return: ``(g[s, a], curvature[s, a])``: the step a critic takes in expectation (times its learning rate)
     """
-    step = np.sum(weights * risk_sensitive_advantage(targets - q[:, :, None], beta), axis=2)
+    errors = targets - q[:, :, None]
+    if max_exponent is not None and beta != 0:
+        errors = np.minimum(beta * errors, max_exponent) / beta
+    step = np.sum(weights * risk_sensitive_advantage(errors, beta), axis=2)
     return step, 1.0 + beta * step  # E[exp(beta u)] = 1 + beta E[(exp(beta u) - 1) / beta]
 
 
@@ -284,6 +301,7 @@ def linex_q_iteration(
     learning_rate: float = 0.5,
     tol: float = 1e-10,
     max_iter: int = 200_000,
+    max_exponent: float | None = None,
 ) -> np.ndarray:
     """
     Tabular Q-learning with the LinEx loss on the expected update (no sampling), from ``Q = 0``: every (s, a) moves
@@ -296,6 +314,9 @@ def linex_q_iteration(
     kept inside the exponential (:func:`sampled_action_targets`); the fixed point is that of the soft
     :func:`entropic_q_backup`.
 
+    With ``max_exponent`` the step is that of :func:`critic_loss`'s capped loss, whose fixed point is not ``Q*``: the
+    tests measure how far it moves.
+
     :return: ``Q[s, a]``
     :raises RuntimeError: if it has not converged after ``max_iter`` steps
     """
@@ -305,7 +326,7 @@ def linex_q_iteration(
             targets, weights = q_targets(rewards, terminal, q, gamma), probabilities
         else:
             targets, weights = sampled_action_targets(probabilities, rewards, terminal, q, gamma, alpha)
-        step, curvature = expected_linex_step(targets, weights, q, beta)
+        step, curvature = expected_linex_step(targets, weights, q, beta, max_exponent)
         if np.max(np.abs(step)) < tol:
             return q
         q = q + learning_rate * step / np.maximum(1.0, curvature)

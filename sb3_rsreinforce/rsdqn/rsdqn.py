@@ -11,7 +11,13 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
+from sb3_rsreinforce.common.checks import (
+    check_bool,
+    check_policy_observations,
+    check_positive_real,
+    check_real,
+    check_tail_fraction,
+)
 from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
@@ -37,9 +43,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     logged as ``train/grad_norm`` either way. Overflow of ``exp(beta u)`` raises
     :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
 
-    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights`` and ``cvar_alpha`` is DQN's,
-    in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its paper and code). Those five
-    are keyword-only.
+    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent`` and
+    ``cvar_alpha`` is DQN's, in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its
+    paper and code). Those six are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -79,6 +85,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param normalize_weights: Divide each batch's LinEx loss by the batch's mean ``exp(beta u)``: the gradient's
         direction is kept and its scale bounded (see :func:`~sb3_rsreinforce.common.entropic.critic_loss`). Off by
         default
+    :param max_exponent: Continue the LinEx loss linearly past ``beta u = max_exponent``: no transition's weight
+        exceeds ``exp(max_exponent)``. It moves the fixed point toward the median where a target's ``beta u`` passes
+        it. None (the default): the exact loss
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -90,7 +99,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     }
 
     normalize_weights: bool = False
-    """The class's default, for models saved before the option existed (``load`` sets what a file holds)."""
+    max_exponent: float | None = None
+    """The classes' defaults, for models saved before the options existed (``load`` sets what a file holds)."""
 
     def __init__(
         self,
@@ -125,12 +135,14 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         double_q: bool = False,
         clip_gradients: bool = False,
         normalize_weights: bool = False,
+        max_exponent: float | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
         self.beta = check_real("beta", beta)
         self.double_q = check_bool("double_q", double_q)
         self.clip_gradients = check_bool("clip_gradients", clip_gradients)
         self.normalize_weights = check_bool("normalize_weights", normalize_weights)
+        self.max_exponent = None if max_exponent is None else check_positive_real("max_exponent", max_exponent)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
@@ -202,7 +214,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             target_q_values = self.td_targets(replay_data)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
-            loss = critic_loss(target_q_values - current_q_values, self.beta, self.normalize_weights)
+            loss = critic_loss(target_q_values - current_q_values, self.beta, self.normalize_weights, self.max_exponent)
             losses.append(loss.item())
             self.policy.optimizer.zero_grad()
             loss.backward()
@@ -228,6 +240,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "double_q": self.double_q,
             "clip_gradients": self.clip_gradients,
             "normalize_weights": self.normalize_weights,
+            "max_exponent": self.max_exponent,
         }
 
     def learn(

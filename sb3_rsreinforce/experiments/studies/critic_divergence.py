@@ -45,10 +45,12 @@ ARMS: dict[str, dict[str, Any]] = {
     "double_q": {"double_q": True},
     "polyak": {"tau": 0.005, "target_update_interval": 1},
     "small_lr": {"learning_rate": 1e-4},
+    "capped": {"max_exponent": 3.0},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
-a learning rate of 1e-4 in place of 6.3e-4."""
+a learning rate of 1e-4 in place of 6.3e-4; the LinEx loss linear past ``beta u = 3`` (weights at most e^3 = 20),
+which moves the fixed point (measured on the tabular tasks in ``tests/test_entropic.py``)."""
 TIMESTEPS = 20_000
 """lunar-wind's seeds diverged after 5k to 13k steps."""
 PROBE_EVERY = 250
