@@ -96,6 +96,10 @@ def test_the_capped_linex_loss_is_exact_below_its_cap_and_its_tangent_above():
     assert loss.item() == pytest.approx((sum(exact) + tangent) / 3, rel=1e-6)
     # d/du of 2 f(beta u) / beta^2 is 2 f'(beta u) / beta; the third error's weight stops at exp(3) - 1
     np.testing.assert_allclose(gradient.numpy(), [2 * math.expm1(x) / -0.5 / 3 for x in (-0.5, 1.0, 3.0)], rtol=1e-6)
+    # with the batch's normalisation too, by the capped weights: an error whose exp(beta u) overflows stays finite
+    both = entropic.critic_loss(th.tensor([-1e4, 1.0]), -0.5, normalize_weights=True, max_exponent=3.0)
+    by_hand = (2 * (math.expm1(3.0) - 3.0 + math.expm1(3.0) * (5e3 - 3.0)) + 2 * (math.expm1(-0.5) + 0.5)) / 0.25 / 2
+    assert both.item() == pytest.approx(by_hand / ((math.exp(3.0) + math.exp(-0.5)) / 2), rel=1e-5)
 
 
 @pytest.mark.parametrize(("beta", "moved"), [(-0.1, 0.0), (-0.5, 6.23)])

@@ -136,12 +136,13 @@ def critic_loss(
     u = beta * errors.double()
     if max_exponent is None:
         check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
+        capped = u
         loss = 2 * (th.expm1(u) - u).mean() / beta**2
     else:  # exact up to the cap, then the tangent line
         capped = u.clamp(max=max_exponent)
         loss = 2 * (th.expm1(capped) - capped + math.expm1(max_exponent) * (u - capped)).mean() / beta**2
-    if normalize_weights:
-        loss = loss / th.exp(u.detach()).mean()
+    if normalize_weights:  # by the weights the loss uses (capped ones, with the cap)
+        loss = loss / th.exp(capped.detach()).mean()
     return loss.float()
 
 
