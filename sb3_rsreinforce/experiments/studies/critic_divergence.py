@@ -46,11 +46,15 @@ ARMS: dict[str, dict[str, Any]] = {
     "polyak": {"tau": 0.005, "target_update_interval": 1},
     "small_lr": {"learning_rate": 1e-4},
     "capped": {"max_exponent": 3.0},
+    "preconditioned": {},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
 a learning rate of 1e-4 in place of 6.3e-4; the LinEx loss linear past ``beta u = 3`` (weights at most e^3 = 20),
-which moves the fixed point (measured on the tabular tasks in ``tests/test_entropic.py``)."""
+which moves the fixed point (measured on the tabular tasks in ``tests/test_rsdqn.py``); ``preconditioned``, a
+prototype of this study's (:func:`precondition`), not an RSDQN option."""
+PRECONDITIONED = ("preconditioned",)
+"""The arms whose model :func:`precondition` changes after the zoo builds it."""
 TIMESTEPS = 20_000
 """lunar-wind's seeds diverged after 5k to 13k steps."""
 PROBE_EVERY = 250
@@ -144,6 +148,8 @@ class DivergenceRun:
         from sb3_rsreinforce.common.maths import ExponentialWeightError
 
         model = build(self.beta, ARMS[self.arm], self.seed)
+        if self.arm in PRECONDITIONED:
+            model = precondition(model)
         probes: list[dict[str, Any]] = []
         rng = np.random.default_rng(10_000 + self.seed)
 
@@ -186,6 +192,68 @@ def build(beta: float, kwargs: dict[str, Any], seed: int) -> Any:
     th.set_num_threads(1)
     config = str(config_path(CONFIG_FILES["rsdqn"]))
     return zoo_model("rsdqn", ENV, config, {"beta": beta, **kwargs}, dict(ENV_KWARGS), seed)[0]
+
+
+def preconditioning(log_partition: Any) -> Any:
+    """
+    The factor ``c = l / (exp(l) - 1)`` (1 at ``l = 0``) of an estimate ``l`` of ``log E[exp(beta u) | s, a]``: it
+    turns the LinEx gradient's expectation ``E[exp(beta u) - 1] = exp(l) - 1`` into ``l``, linear in the certainty-
+    equivalent gap on both sides. A factor of ``(s, a)`` alone leaves each ``(s, a)``'s zero where it was.
+    """
+    import torch as th
+
+    small = log_partition.abs() < 1e-6
+    safe = th.where(small, th.ones_like(log_partition), log_partition)
+    return th.where(small, 1.0 - log_partition / 2, safe / th.expm1(safe))
+
+
+def precondition(model: Any) -> Any:
+    """
+    A prototype, for this study only: RSDQN whose LinEx gradient is rescaled per ``(s, a)`` by
+    :func:`preconditioning` of a second network's estimate ``l(s, a)`` of ``log E[exp(beta u) | s, a]``, fitted at
+    each step by ``exp(beta u - l) + l`` (smallest at that log-expectation). ``model.train`` is replaced.
+
+    :return: the model
+    """
+    import copy
+    import types
+
+    import torch as th
+
+    from sb3_rsreinforce.common.entropic import check_exponent
+    from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+
+    estimate = copy.deepcopy(model.q_net)
+    estimate.optimizer = th.optim.Adam(estimate.parameters(), lr=model.lr_schedule(1.0))
+    last = [m for m in estimate.modules() if isinstance(m, th.nn.Linear)][-1]  # l = 0 at first: c = 1, plain LinEx
+    th.nn.init.zeros_(last.weight)
+    th.nn.init.zeros_(last.bias)
+
+    def train(self: Any, gradient_steps: int, batch_size: int = 100) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        for _ in range(gradient_steps):
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            targets = self.td_targets(data)
+            q = th.gather(self.q_net(data.observations), dim=1, index=data.actions.long())
+            exponents = self.beta * (targets - q).double()
+            log_partition = th.gather(estimate(data.observations), dim=1, index=data.actions.long()).double()
+            shifted = exponents.detach() - log_partition
+            check_exponent(shifted.detach().cpu().numpy(), self.beta, "critic error over its estimate")
+            estimate.optimizer.zero_grad()
+            (th.exp(shifted) + log_partition).mean().float().backward()
+            estimate.optimizer.step()
+            factor = preconditioning(log_partition.detach())
+            check_exponent(exponents.detach().cpu().numpy(), self.beta, "critic error")
+            loss = (2 * (factor * (th.expm1(exponents) - exponents)).mean() / self.beta**2).float()
+            self.policy.optimizer.zero_grad()
+            loss.backward()
+            checked_critic_gradient_norm(self.policy.optimizer, self.beta)
+            self.policy.optimizer.step()
+        self._n_updates += gradient_steps
+
+    model.train = types.MethodType(train, model)
+    return model
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
