@@ -23,6 +23,6 @@ rsreinforce-zoo risk-eval --env LunarLander-v3 --algo ppo ppo rsppo rsppo \
     -n 100 --failure-info crashed -o "$out/risk_eval_example"
 
 # 4. Why RSDQN's critic diverges at t = 1 (issue 32, in progress): RSDQN probed on the replay buffer every 250 steps
-#    until the guard stops it, with the shipped entry and with each of six candidate remedies, 3 seeds each.
+#    until the guard stops it, with the shipped entry and with each of seven candidate remedies, 3 seeds each.
 python -m sb3_rsreinforce.experiments critic-divergence --seeds 3 \
     --workers 2 --out docs/results/rsdqn/critic_divergence

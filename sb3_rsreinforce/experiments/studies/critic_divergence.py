@@ -47,13 +47,15 @@ ARMS: dict[str, dict[str, Any]] = {
     "small_lr": {"learning_rate": 1e-4},
     "capped": {"max_exponent": 3.0},
     "preconditioned": {},
+    "preconditioned_mean": {},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
 a learning rate of 1e-4 in place of 6.3e-4; the LinEx loss linear past ``beta u = 3`` (weights at most e^3 = 20),
 which moves the fixed point (measured on the tabular tasks in ``tests/test_rsdqn.py``); ``preconditioned``, a
-prototype of this study's (:func:`precondition`), not an RSDQN option."""
-PRECONDITIONED = ("preconditioned",)
+prototype of this study's (:func:`precondition`), not an RSDQN option; ``preconditioned_mean``, the same with the
+estimate fitted to the mean of ``beta u`` by least squares (a function of ``(s, a)`` still, so the fixed point stays)."""
+PRECONDITIONED = ("preconditioned", "preconditioned_mean")
 """The arms whose model :func:`precondition` changes after the zoo builds it."""
 TIMESTEPS = 20_000
 """lunar-wind's seeds diverged after 5k to 13k steps."""
@@ -149,7 +151,7 @@ class DivergenceRun:
 
         model = build(self.beta, ARMS[self.arm], self.seed)
         if self.arm in PRECONDITIONED:
-            model = precondition(model)
+            model = precondition(model, mean=self.arm == "preconditioned_mean")
         probes: list[dict[str, Any]] = []
         rng = np.random.default_rng(10_000 + self.seed)
 
@@ -207,11 +209,13 @@ def preconditioning(log_partition: Any) -> Any:
     return th.where(small, 1.0 - log_partition / 2, safe / th.expm1(safe))
 
 
-def precondition(model: Any) -> Any:
+def precondition(model: Any, mean: bool = False) -> Any:
     """
     A prototype, for this study only: RSDQN whose LinEx gradient is rescaled per ``(s, a)`` by
     :func:`preconditioning` of a second network's estimate ``l(s, a)`` of ``log E[exp(beta u) | s, a]``, fitted at
-    each step by ``exp(beta u - l) + l`` (smallest at that log-expectation). ``model.train`` is replaced.
+    each step by ``exp(beta u - l) + l`` (smallest at that log-expectation), or with ``mean`` by least squares to
+    ``beta u`` (its mean, which it equals where the target is certain, and at most by Jensen). Any positive factor of
+    ``(s, a)`` alone keeps each ``(s, a)``'s fixed point. ``model.train`` is replaced.
 
     :return: the model
     """
@@ -239,9 +243,13 @@ def precondition(model: Any) -> Any:
             exponents = self.beta * (targets - q).double()
             log_partition = th.gather(estimate(data.observations), dim=1, index=data.actions.long()).double()
             shifted = exponents.detach() - log_partition
-            check_exponent(shifted.detach().cpu().numpy(), self.beta, "critic error over its estimate")
+            if mean:
+                fit = shifted**2
+            else:
+                check_exponent(shifted.detach().cpu().numpy(), self.beta, "critic error over its estimate")
+                fit = th.exp(shifted) + log_partition
             estimate.optimizer.zero_grad()
-            (th.exp(shifted) + log_partition).mean().float().backward()
+            fit.mean().float().backward()
             estimate.optimizer.step()
             factor = preconditioning(log_partition.detach())
             check_exponent(exponents.detach().cpu().numpy(), self.beta, "critic error")
@@ -351,7 +359,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
                 axis.plot(steps, values, color=colours[index % len(colours)], label=f"seed {seed}")
                 if run["diverged"]:
                     axis.plot(steps[-1], values[-1], "x", color="black", markersize=8)
-        title = f"{row['arm']} (beta {row['beta']:g}): {row['diverged']} of {row['seeds']} diverged"
+        title = f"{row['arm']}, beta {row['beta']:g}\n{row['diverged']} of {row['seeds']} diverged"
         axes[0, column].set_title(title, fontsize=9)
         axes[-1, column].set_xlabel("training steps")
     for line, (title, _) in enumerate(panels):
