@@ -98,10 +98,6 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         "MultiInputPolicy": MultiInputPolicy,
     }
 
-    normalize_weights: bool = False
-    max_exponent: float | None = None
-    """The classes' defaults, for models saved before the options existed (``load`` sets what a file holds)."""
-
     def __init__(
         self,
         policy: str | type[DQNPolicy],

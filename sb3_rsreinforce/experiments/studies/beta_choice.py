@@ -89,9 +89,8 @@ class PilotRun:
             env = Monitor(SlipperyGridEnv(**risky_path.ENV_KWARGS))
             return algorithm("MlpPolicy", env, seed=self.seed, device="cpu", **kwargs), risky_path.TIMESTEPS // 10
         from sb3_rsreinforce.beta_choice import build_pilot
-        from sb3_rsreinforce.zoo import CONFIG_FILES, config_path, register
+        from sb3_rsreinforce.zoo import CONFIG_FILES, config_path
 
-        register()
         config = str(config_path(CONFIG_FILES[self.algo]))
         return build_pilot(self.algo, self.setting, config, ENV_KWARGS.get(self.setting, {}), None, self.seed)
 

@@ -77,6 +77,7 @@ def probe(model: Any, rng: np.random.Generator) -> dict[str, Any]:
 
     from sb3_rsreinforce.common.entropic import critic_loss
     from sb3_rsreinforce.common.maths import ExponentialWeightError
+    from sb3_rsreinforce.common.risk import certainty_equivalent
 
     buffer = model.replay_buffer
     indices = rng.integers(0, buffer.size(), size=PROBE_SAMPLES)
@@ -103,7 +104,7 @@ def probe(model: Any, rng: np.random.Generator) -> dict[str, Any]:
         "step": int(model.num_timesteps),
         "u_quantiles": [round(float(x), 3) for x in np.quantile(u, QUANTILES)],
         "max_beta_u": round(top, 3),
-        "log_mean_exp_beta_u": round(float(top + np.log(np.mean(np.exp(exponents - top)))), 4),
+        "log_mean_exp_beta_u": round(model.beta * certainty_equivalent(u, model.beta), 4),
         "top1_weight_share": round(float(largest.sum() / weights.sum()), 4) if weights.sum() > 0 else 0.0,
         "q_mean": round(float(q.mean()), 3),
         "q_max": round(float(q.max()), 3),
