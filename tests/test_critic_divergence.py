@@ -35,11 +35,3 @@ def test_the_probe_measures_the_critics_errors_on_replayed_transitions_without_t
     assert numbers["q_mean"] == pytest.approx(float(q.mean()), abs=1e-3)
     assert numbers["extremes"]["smallest"][0][0] == pytest.approx(u.min(), abs=1e-2)
     assert numbers["grad_norm"] > 0
-
-
-def test_the_prototypes_factor_turns_the_expected_linex_gradient_into_the_log_partition():
-    log_partition = th.tensor([-200.0, -3.0, -1e-8, 0.0, 2.0, 40.0], dtype=th.float64)
-    factor = critic_divergence.preconditioning(log_partition)
-    assert factor[3].item() == 1.0 and (factor > 0).all()
-    # c(l) (exp(l) - 1) = l: the expected LinEx gradient E[exp(beta u) - 1] = exp(l) - 1 becomes l, linear in the gap
-    np.testing.assert_allclose((factor * th.expm1(log_partition)).numpy(), log_partition.numpy(), rtol=1e-9, atol=1e-12)

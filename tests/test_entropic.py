@@ -17,6 +17,8 @@ from sb3_rsreinforce import RSReinforce
 from sb3_rsreinforce.common.entropic import (
     critic_loss,
     linex_loss,
+    log_partition_loss,
+    preconditioning,
     risk_sensitive_advantage,
     td_sums_before,
     tilting_weights,
@@ -161,6 +163,47 @@ def test_normalized_weights_divide_the_critics_gradient_by_the_batch_mean_of_exp
     by_hand = -2 * np.expm1(beta * u) / (beta * 4)  # the LinEx gradient in each V_i, of the batch's mean
     np.testing.assert_allclose(plain.numpy(), by_hand, rtol=1e-6)
     np.testing.assert_allclose(normalized.numpy(), by_hand / np.exp(beta * u).mean(), rtol=1e-6)
+
+
+def test_preconditioning_turns_the_expected_linex_gradient_into_the_log_partition():
+    log_partition = th.tensor([-200.0, -3.0, -1e-8, 0.0, 2.0, 40.0], dtype=th.float64)
+    factor = preconditioning(log_partition)
+    assert factor[3].item() == 1.0 and (factor > 0).all()
+    assert factor[1].item() == pytest.approx(-3.0 / (math.exp(-3.0) - 1.0), rel=1e-12)  # 3.157
+    # c(l) (exp(l) - 1) = l: the expected LinEx gradient E[exp(beta u) - 1] = exp(l) - 1 becomes l, linear in the gap
+    np.testing.assert_allclose((factor * th.expm1(log_partition)).numpy(), log_partition.numpy(), rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("beta", [-0.7, 0.4])
+def test_factors_multiply_each_errors_linex_gradient(beta):
+    values = th.tensor([0.5, -1.0, 2.0], dtype=th.float64, requires_grad=True)
+    targets = th.tensor([3.0, -2.0, 0.5], dtype=th.float64)
+    factors = th.tensor([2.0, 0.5, 1.0], dtype=th.float64)
+    [weighted] = th.autograd.grad(critic_loss(targets - values, beta, factors=factors), [values])
+    u = (targets - values).detach().numpy()
+    np.testing.assert_allclose(weighted.numpy(), factors.numpy() * -2 * np.expm1(beta * u) / (beta * 3), rtol=1e-6)
+    assert critic_loss(targets - values, 0.0, factors=factors).item() == pytest.approx(np.mean(u**2), rel=1e-6)
+
+
+def test_the_log_partition_fit_is_smallest_at_the_mean_and_the_log_partition_of_what_is_left():
+    # z takes -1, 0.5 and 3 with probabilities 1/2, 1/4, 1/4 (as repeated samples)
+    z = th.tensor([-1.0, -1.0, 0.5, 3.0], dtype=th.float64)
+    mean_z = (-1.0 - 1.0 + 0.5 + 3.0) / 4  # 0.375
+    log_partition = math.log((2 * math.exp(-1.0) + math.exp(0.5) + math.exp(3.0)) / 4)
+    excess_z = log_partition - mean_z  # log E[exp(z - E z)], > 0 by Jensen
+    assert excess_z > 0.5
+
+    def gradients(mean: float, excess: float) -> list[float]:
+        m = th.full((4,), mean, dtype=th.float64, requires_grad=True)
+        e = th.full((4,), excess, dtype=th.float64, requires_grad=True)
+        return [g.sum().item() for g in th.autograd.grad(log_partition_loss(z, m, e, -0.5), [m, e])]
+
+    np.testing.assert_allclose(gradients(mean_z, excess_z), [0.0, 0.0], atol=1e-6)  # float32's loss
+    low_mean, low_excess = gradients(mean_z - 0.3, excess_z - 0.3)
+    assert low_mean < -0.1 and low_excess < -0.1  # both pushed up from below
+    assert gradients(mean_z, excess_z + 0.3)[1] > 0.1
+    with pytest.raises(ExponentialWeightError, match="critic error over its estimate"):
+        log_partition_loss(th.tensor([200.0]), th.zeros(1), th.zeros(1), -0.5)
 
 
 def actor_comparison(beta: float, gamma: float, tilt: bool, discount: bool, gae_lambda: float) -> tuple[float, float]:

@@ -23,8 +23,9 @@ SMALL = {
 }  # fmt: skip
 
 
-def test_at_beta_zero_rsdqn_is_dqn_seed_for_seed():
-    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, **SMALL).learn(600)
+@pytest.mark.parametrize("options", [{}, {"precondition": True, "proximal_weight": 1.0}])
+def test_at_beta_zero_rsdqn_is_dqn_seed_for_seed(options):
+    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, **options, **SMALL).learn(600)
     theirs = DQN("MlpPolicy", "CartPole-v1", **SMALL).learn(600)
     for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
         assert th.equal(mine, reference)
@@ -113,6 +114,29 @@ def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_mov
     assert shift == pytest.approx(moved, abs=0.01)
 
 
+@pytest.mark.parametrize("estimate", ["exact", "mean"])
+@pytest.mark.parametrize("beta", [-0.5, -0.1, 0.5])
+def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, estimate):
+    # RSDQN's precondition=True and proximal_weight, on the expected update of the grid's tabular critic: a target
+    # network copied every 5 steps, each (s, a)'s LinEx gradient times c(l) of an estimate l of log E[exp(beta u)]
+    # (exact: what the estimate converges to; mean: E[beta u] alone, a rough one), plus 2 (Q - Q_target).
+    probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
+    optimum = entropic_optimum(model, beta, 1.0)
+    q = np.zeros(probabilities.shape[:2])
+    for step in range(20_000):
+        if step % 5 == 0:
+            anchors = q.copy()
+        z = beta * (entropic.q_targets(rewards, terminal, anchors, 1.0) - q[:, :, None])
+        rough = np.sum(probabilities * z, axis=2)
+        exact = np.log(np.sum(probabilities * np.exp(z), axis=2))
+        factors = entropic.preconditioning(th.as_tensor(exact if estimate == "exact" else rough)).numpy()
+        gradient = -2 * factors * np.sum(probabilities * np.expm1(z), axis=2) / beta + 2 * (q - anchors)
+        q -= 0.05 * gradient
+        if step % 5 == 4 and np.abs(q - anchors).max() < 1e-12:
+            break
+    np.testing.assert_allclose(q, optimum, atol=1e-6)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("beta", "preferred"), [(-1.0, RiskyChoiceEnv.SAFE), (0.5, RiskyChoiceEnv.RISKY)])
 def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(beta, preferred):
@@ -183,6 +207,9 @@ def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
         ({"clip_gradients": 1}, TypeError, "clip_gradients"),
         ({"normalize_weights": "yes"}, TypeError, "normalize_weights"),
         ({"max_exponent": 0.0}, ValueError, r"max_exponent must be a finite real number > 0"),
+        ({"precondition": 1}, TypeError, "precondition must be True or False"),
+        ({"proximal_weight": -1.0}, ValueError, r"proximal_weight must be in \[0.0, inf\]"),
+        ({"proximal_weight": "1"}, TypeError, "proximal_weight"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
         ({"gamma": 1.5}, ValueError, r"gamma must be in \[0.0, 1.0\]"),
     ],
@@ -204,6 +231,64 @@ def test_save_load_keeps_the_options_and_the_q_network(tmp_path):
     loaded.set_env(make_vec_env("CartPole-v1", n_envs=1, seed=1))
     loaded.learn(200, reset_num_timesteps=False)
     assert loaded.num_timesteps == 500
+
+
+def test_the_preconditioned_step_is_the_hand_built_one():
+    import copy
+
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, precondition=True, proximal_weight=0.7, **SMALL).learn(300)
+    estimate = model.log_partition_net
+    q_net, log_partition = copy.deepcopy(model.q_net), copy.deepcopy(estimate)
+    q_optimizer = th.optim.Adam(q_net.parameters(), lr=model.lr_schedule(1.0))
+    q_optimizer.load_state_dict(copy.deepcopy(model.policy.optimizer.state_dict()))  # Adam's moments, not shared
+    e_optimizer = th.optim.Adam(log_partition.parameters(), lr=model.lr_schedule(1.0))
+    e_optimizer.load_state_dict(copy.deepcopy(estimate.optimizer.state_dict()))
+    batch = model.replay_buffer.sample(32)
+    model.replay_buffer.sample = lambda *args, **kwargs: batch
+    model.train(1, 32)
+
+    targets = model.td_targets(batch)  # the target network is untouched by a gradient step
+    actions = batch.actions.long()
+    q = th.gather(q_net(batch.observations), 1, actions).double()
+    mean = th.gather(log_partition.mean(batch.observations), 1, actions).double()
+    excess = th.gather(log_partition.excess(batch.observations), 1, actions).double()
+    z = -0.5 * (targets.double() - q)
+    c = preconditioning_by_hand(mean.detach() + excess.detach().clamp(min=0))
+    linex = 2 * (c * (th.exp(z) - 1 - z)).mean() / 0.25
+    with th.no_grad():
+        anchors = th.gather(model.q_net_target(batch.observations), 1, actions).double()
+    proximal = 0.7 * ((q - anchors) ** 2).mean()
+    zd = z.detach()
+    fit = ((zd - mean) ** 2 + th.exp(zd - mean.detach() - excess) + excess).mean()
+    q_optimizer.zero_grad(), e_optimizer.zero_grad()
+    (linex + proximal + fit).float().backward()
+    q_optimizer.step(), e_optimizer.step()
+    for mine, reference in zip(model.q_net.parameters(), q_net.parameters(), strict=True):
+        th.testing.assert_close(mine, reference, rtol=1e-5, atol=1e-7)
+    for mine, reference in zip(estimate.parameters(), log_partition.parameters(), strict=True):
+        th.testing.assert_close(mine, reference, rtol=1e-5, atol=1e-7)
+    assert not th.equal(next(estimate.parameters()), next(model.q_net.parameters()))
+
+
+def preconditioning_by_hand(log_partition: th.Tensor) -> th.Tensor:
+    return th.where(log_partition == 0, th.ones_like(log_partition), log_partition / th.expm1(log_partition))
+
+
+def test_save_load_keeps_the_preconditioners_estimate_and_its_optimizer(tmp_path):
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, precondition=True, proximal_weight=0.5, **SMALL).learn(300)
+    model.save(tmp_path / "model")
+    loaded = RSDQN.load(tmp_path / "model")
+    assert (loaded.precondition, loaded.proximal_weight) == (True, 0.5)
+    saved = model.log_partition_net.state_dict()
+    for name, mine in loaded.log_partition_net.state_dict().items():
+        assert th.equal(mine, saved[name])
+    moments = [state["exp_avg"] for state in loaded.log_partition_net.optimizer.state_dict()["state"].values()]
+    assert moments and all(bool(m.abs().sum() > 0) for m in moments)  # Adam's state came back, not a fresh one
+    loaded.set_env(make_vec_env("CartPole-v1", n_envs=1, seed=1))
+    loaded.learn(200, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 500
+    plain = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, **SMALL)
+    assert plain.log_partition_net is None and "log_partition_net" not in plain._get_torch_save_params()[0]
 
 
 def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):

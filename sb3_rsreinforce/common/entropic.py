@@ -111,7 +111,11 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
 
 
 def critic_loss(
-    errors: th.Tensor, beta: float, normalize_weights: bool = False, max_exponent: float | None = None
+    errors: th.Tensor,
+    beta: float,
+    normalize_weights: bool = False,
+    max_exponent: float | None = None,
+    factors: th.Tensor | None = None,
 ) -> th.Tensor:
     """
     Twice the LinEx loss, ``2 (exp(beta u) - 1 - beta u) / beta^2`` of the errors ``u = y - V``, averaged: SB3's MSE
@@ -122,12 +126,15 @@ def critic_loss(
     the same direction at a bounded scale; a batch-wide factor leaves the zero of a whole batch's gradient where it
     was (the mean ``exp(beta u)`` is 1 there). With ``max_exponent`` the loss goes on linearly past
     ``beta u = max_exponent``, so no weight exceeds ``exp(max_exponent)``: that moves the fixed point toward the
-    median wherever a target's ``beta u`` passes it (a Huber-like LinEx).
+    median wherever a target's ``beta u`` passes it (a Huber-like LinEx). ``factors`` multiply each error's term
+    (held constant): a positive factor of the state and action alone, as :func:`preconditioning`'s, leaves each
+    ``(s, a)``'s zero where it was.
 
     :param errors: ``y - V``, the critic's targets minus its predictions
     :param beta: the risk parameter
     :param normalize_weights: divide by the batch's mean ``exp(beta u)`` (ignored at ``beta == 0``)
     :param max_exponent: where ``beta u`` passes it, the loss's slope stays ``exp(max_exponent) - 1`` (None: exact)
+    :param factors: a positive factor per error, the shape of ``errors`` (None: 1; ignored at ``beta == 0``)
     :return: a scalar tensor, float32
     :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
     """
@@ -137,10 +144,13 @@ def critic_loss(
     if max_exponent is None:
         check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
         capped = u
-        loss = 2 * (th.expm1(u) - u).mean() / beta**2
+        terms = th.expm1(u) - u
     else:  # exact up to the cap, then the tangent line
         capped = u.clamp(max=max_exponent)
-        loss = 2 * (th.expm1(capped) - capped + math.expm1(max_exponent) * (u - capped)).mean() / beta**2
+        terms = th.expm1(capped) - capped + math.expm1(max_exponent) * (u - capped)
+    if factors is not None:
+        terms = factors.detach().double() * terms
+    loss = 2 * terms.mean() / beta**2
     if normalize_weights:  # by the weights the loss uses (capped ones, with the cap)
         loss = loss / th.exp(capped.detach()).mean()
     return loss.float()
@@ -334,3 +344,40 @@ def linex_q_iteration(
     raise RuntimeError(
         f"LinEx Q-iteration did not converge in {max_iter} steps (beta = {beta}, gamma = {gamma}, alpha = {alpha})"
     )
+
+
+def preconditioning(log_partition: th.Tensor) -> th.Tensor:
+    """
+    The factor ``c(l) = l / (exp(l) - 1)`` (1 at ``l = 0``, positive everywhere) of an estimate ``l`` of
+    ``log E[exp(beta u) | s, a]``. The LinEx gradient's expectation at ``(s, a)``, ``E[exp(beta u)] - 1 =
+    exp(l) - 1``, times ``c(l)`` is ``l``: linear in the certainty-equivalent gap ``beta (CE - Q)`` on both sides,
+    where alone it is bounded (by 1) on one side and exponential on the other. A factor of ``(s, a)`` alone leaves each
+    ``(s, a)``'s zero, the certainty equivalent, where it was, however rough the estimate.
+
+    :param log_partition: the estimates ``l``, any shape
+    :return: ``c(l)``, the shape and dtype of ``log_partition``
+    """
+    small = log_partition.abs() < 1e-6
+    safe = th.where(small, th.ones_like(log_partition), log_partition)
+    return th.where(small, 1.0 - log_partition / 2, safe / th.expm1(safe))
+
+
+def log_partition_loss(exponents: th.Tensor, mean: th.Tensor, excess: th.Tensor, beta: float) -> th.Tensor:
+    """
+    The fit of an estimate ``mean + max(excess, 0)`` of ``log E[exp(z) | s, a]`` from samples ``z = beta u``: least
+    squares for ``mean`` (smallest at ``E[z]``), and ``exp(z - mean - excess) + excess`` with ``mean`` held
+    (smallest at ``log E[exp(z - mean)]``, at least 0 by Jensen) for ``excess``. Their sum is then the cumulant
+    generating function at 1: the location by a linear fit, and only the spread by an exponential one.
+
+    :param exponents: the samples ``z = beta u``, held constant
+    :param mean: the estimates of ``E[z]``, the shape of ``exponents``
+    :param excess: the estimates of ``log E[exp(z - mean)]``, the shape of ``exponents``
+    :param beta: the risk parameter (for the guard's message)
+    :return: a scalar tensor, the two fits' mean sum, float32
+    :raises ExponentialWeightError: if ``exp(z - mean - excess)`` overflows float32
+    """
+    z = exponents.detach().double()
+    mean, excess = mean.double(), excess.double()
+    shifted = z - mean.detach() - excess
+    check_exponent(np.array([float(shifted.detach().max())]), beta, "critic error over its estimate")
+    return ((z - mean) ** 2 + th.exp(shifted) + excess).mean().float()

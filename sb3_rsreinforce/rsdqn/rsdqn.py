@@ -18,9 +18,10 @@ from sb3_rsreinforce.common.checks import (
     check_real,
     check_tail_fraction,
 )
-from sb3_rsreinforce.common.entropic import critic_loss
+from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
+from sb3_rsreinforce.rsdqn.policies import LogPartitionEstimate
 
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
 
@@ -43,9 +44,19 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     logged as ``train/grad_norm`` either way. Overflow of ``exp(beta u)`` raises
     :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
 
-    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent`` and
-    ``cvar_alpha`` is DQN's, in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its
-    paper and code). Those six are keyword-only.
+    At strong risk aversion that gradient is bounded by 1 (per transition, in units of ``2 / |beta|``) where Q lies
+    below its target and exponential where it lies above, and the fitted Q-values can fall without bound (the
+    ``critic-divergence`` study). ``precondition=True`` multiplies each transition's LinEx term by
+    :func:`~sb3_rsreinforce.common.entropic.preconditioning` of an estimate of ``log E[exp(beta u) | s, a]``
+    (:class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`, fitted beside the Q-network), so the expected
+    pull is linear in the certainty-equivalent gap on both sides; ``proximal_weight`` adds
+    ``proximal_weight (Q(s, a) - Q_target(s, a))^2``, zero where the online network agrees with its target network.
+    Both leave the fixed point where it was: the factor depends on ``(s, a)`` alone, and the proximal term vanishes at
+    any fixed point of the target network's updates.
+
+    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent``,
+    ``precondition``, ``proximal_weight`` and ``cvar_alpha`` is DQN's, in DQN's order, so a positional call means what
+    it means for DQN (see SB3's DQN for its paper and code). Those eight are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -88,6 +99,11 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param max_exponent: Continue the LinEx loss linearly past ``beta u = max_exponent``: no transition's weight
         exceeds ``exp(max_exponent)``. It moves the fixed point toward the median where a target's ``beta u`` passes
         it. None (the default): the exact loss
+    :param precondition: Multiply each transition's LinEx term by ``c(l) = l / (exp(l) - 1)`` of the
+        :class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`'s ``l(s, a)``, fitted at each gradient step;
+        the fixed point is kept. Off by default (``beta == 0``: ignored)
+    :param proximal_weight: Add ``proximal_weight`` times the mean ``(Q(s, a) - Q_target(s, a))^2`` to the loss (the
+        target network's own value at ``(s, a)``), at least 0; the fixed point is kept. 0 (the default): none
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -132,6 +148,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         clip_gradients: bool = False,
         normalize_weights: bool = False,
         max_exponent: float | None = None,
+        precondition: bool = False,
+        proximal_weight: float = 0.0,
         cvar_alpha: float = 0.1,
     ) -> None:
         self.beta = check_real("beta", beta)
@@ -139,6 +157,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         self.clip_gradients = check_bool("clip_gradients", clip_gradients)
         self.normalize_weights = check_bool("normalize_weights", normalize_weights)
         self.max_exponent = None if max_exponent is None else check_positive_real("max_exponent", max_exponent)
+        self.precondition = check_bool("precondition", precondition)
+        self.proximal_weight = check_real("proximal_weight", proximal_weight, 0.0)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
@@ -173,6 +193,18 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     def _setup_model(self) -> None:
         check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
         super()._setup_model()
+        self.log_partition_net: LogPartitionEstimate | None = None
+        if self.precondition and self.beta != 0:  # nothing drawn at beta == 0, where RSDQN is DQN seed for seed
+            self.log_partition_net = LogPartitionEstimate(self.policy, self.lr_schedule(1.0)).to(self.device)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "log_partition_net"]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        if self.log_partition_net is not None:
+            state_dicts = [*state_dicts, "log_partition_net", "log_partition_net.optimizer"]
+        return state_dicts, variables
 
     @th.no_grad()
     def td_targets(self, replay_data: ReplayBufferSamples) -> th.Tensor:
@@ -203,21 +235,35 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             super().train(gradient_steps, batch_size)
             return
         self.policy.set_training_mode(True)
-        self._update_learning_rate(self.policy.optimizer)
+        estimate = self.log_partition_net
+        optimizers = [self.policy.optimizer] + ([] if estimate is None else [estimate.optimizer])
+        self._update_learning_rate(optimizers)
         losses, norms = [], []
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             target_q_values = self.td_targets(replay_data)
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
+            errors = target_q_values - current_q_values
+            factors = fit = None
+            if estimate is not None:  # c(l) of the estimate l(s, a), and the estimate's own fit to this batch
+                mean, excess = estimate(replay_data.observations, replay_data.actions)
+                factors = preconditioning((mean + excess.clamp(min=0)).detach().double())
+                fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta)
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
-            loss = critic_loss(target_q_values - current_q_values, self.beta, self.normalize_weights, self.max_exponent)
+            loss = critic_loss(errors, self.beta, self.normalize_weights, self.max_exponent, factors)
+            if self.proximal_weight:
+                with th.no_grad():  # the target network's own value at (s, a)
+                    anchors = th.gather(self.q_net_target(replay_data.observations), 1, replay_data.actions.long())
+                loss = loss + self.proximal_weight * ((current_q_values - anchors) ** 2).mean()
             losses.append(loss.item())
-            self.policy.optimizer.zero_grad()
-            loss.backward()
+            for optimizer in optimizers:
+                optimizer.zero_grad()
+            (loss if fit is None else loss + fit).backward()
             norms.append(checked_critic_gradient_norm(self.policy.optimizer, self.beta))
             if self.clip_gradients:
                 th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-            self.policy.optimizer.step()
+            for optimizer in optimizers:
+                optimizer.step()
 
         self._n_updates += gradient_steps
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
@@ -237,6 +283,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "clip_gradients": self.clip_gradients,
             "normalize_weights": self.normalize_weights,
             "max_exponent": self.max_exponent,
+            "precondition": self.precondition,
+            "proximal_weight": self.proximal_weight,
         }
 
     def learn(

@@ -48,15 +48,34 @@ ARMS: dict[str, dict[str, Any]] = {
     "capped": {"max_exponent": 3.0},
     "preconditioned": {},
     "preconditioned_mean": {},
+    "clipped_norm": {"clip_gradients": True},
+    "proximal": {},
+    "preconditioned_proximal": {},
+    "cumulant_proximal": {},
+    "cumulant": {},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
 a learning rate of 1e-4 in place of 6.3e-4; the LinEx loss linear past ``beta u = 3`` (weights at most e^3 = 20),
 which moves the fixed point (measured on the tabular tasks in ``tests/test_rsdqn.py``); ``preconditioned``, a
 prototype of this study's (:func:`precondition`), not an RSDQN option; ``preconditioned_mean``, the same with the
-estimate fitted to the mean of ``beta u`` by least squares (a function of ``(s, a)`` still, so the fixed point stays)."""
-PRECONDITIONED = ("preconditioned", "preconditioned_mean")
-"""The arms whose model :func:`precondition` changes after the zoo builds it."""
+estimate fitted to the mean of ``beta u`` by least squares (a function of ``(s, a)`` still, so the fixed point stays);
+``clipped_norm``, the gradient's norm clipped at DQN's ``max_grad_norm`` (10; a factor of the batch); ``proximal``, the
+LinEx loss plus ``PROXIMAL_WEIGHT (Q(s, a) - Q_target(s, a))^2``, the target network's own value at ``(s, a)``
+(zero wherever the online and target networks agree, so at any fixed point); ``preconditioned_proximal``, both;
+``cumulant_proximal``, the same with the estimate in two parts: the mean of ``beta u`` by least squares, and what
+``log E[exp(beta u)]`` adds to it (at least 0, by Jensen) fitted by ``exp()`` on the centred exponents; ``cumulant``,
+that estimate without the proximal term."""
+PROTOTYPES = {
+    "preconditioned": ("exp", 0.0),
+    "preconditioned_mean": ("mean", 0.0),
+    "proximal": (None, 1.0),
+    "preconditioned_proximal": ("exp", 1.0),
+    "cumulant_proximal": ("cumulant", 1.0),
+    "cumulant": ("cumulant", 0.0),
+}
+"""The arms whose model :func:`precondition` changes after the zoo builds it: the estimate's fit and the proximal
+weight."""
 TIMESTEPS = 20_000
 """lunar-wind's seeds diverged after 5k to 13k steps."""
 PROBE_EVERY = 250
@@ -151,8 +170,8 @@ class DivergenceRun:
         from sb3_rsreinforce.common.maths import ExponentialWeightError
 
         model = build(self.beta, ARMS[self.arm], self.seed)
-        if self.arm in PRECONDITIONED:
-            model = precondition(model, mean=self.arm == "preconditioned_mean")
+        if self.arm in PROTOTYPES:
+            model = precondition(model, *PROTOTYPES[self.arm])
         probes: list[dict[str, Any]] = []
         rng = np.random.default_rng(10_000 + self.seed)
 
@@ -197,26 +216,18 @@ def build(beta: float, kwargs: dict[str, Any], seed: int) -> Any:
     return zoo_model("rsdqn", ENV, config, {"beta": beta, **kwargs}, dict(ENV_KWARGS), seed)[0]
 
 
-def preconditioning(log_partition: Any) -> Any:
-    """
-    The factor ``c = l / (exp(l) - 1)`` (1 at ``l = 0``) of an estimate ``l`` of ``log E[exp(beta u) | s, a]``: it
-    turns the LinEx gradient's expectation ``E[exp(beta u) - 1] = exp(l) - 1`` into ``l``, linear in the certainty-
-    equivalent gap on both sides. A factor of ``(s, a)`` alone leaves each ``(s, a)``'s zero where it was.
-    """
-    import torch as th
-
-    small = log_partition.abs() < 1e-6
-    safe = th.where(small, th.ones_like(log_partition), log_partition)
-    return th.where(small, 1.0 - log_partition / 2, safe / th.expm1(safe))
-
-
-def precondition(model: Any, mean: bool = False) -> Any:
+def precondition(model: Any, estimate: str | None = "exp", proximal: float = 0.0) -> Any:
     """
     A prototype, for this study only: RSDQN whose LinEx gradient is rescaled per ``(s, a)`` by
-    :func:`preconditioning` of a second network's estimate ``l(s, a)`` of ``log E[exp(beta u) | s, a]``, fitted at
-    each step by ``exp(beta u - l) + l`` (smallest at that log-expectation), or with ``mean`` by least squares to
-    ``beta u`` (its mean, which it equals where the target is certain, and at most by Jensen). Any positive factor of
-    ``(s, a)`` alone keeps each ``(s, a)``'s fixed point. ``model.train`` is replaced.
+    :func:`~sb3_rsreinforce.common.entropic.preconditioning` of an estimate ``l(s, a)`` of ``log E[exp(beta u) | s,
+    a]`` by networks copied from the Q-network (last layer zeroed), fitted at each step by ``exp(beta u - l) + l``
+    (``estimate="exp"``: smallest at that log-expectation), or by least squares to ``beta u`` (``"mean"``: its mean,
+    which it equals where the target is certain, and at most by Jensen), or (``"cumulant"``) as that mean plus a
+    second network's fit of the rest by ``exp()`` on the centred exponents; with ``estimate=None`` no factor. Any
+    positive factor of ``(s, a)`` alone keeps each ``(s, a)``'s fixed point. With ``proximal`` > 0 the loss adds
+    ``proximal (Q(s, a) - Q_target(s, a))^2``, zero wherever the online network agrees with its target network.
+    ``model.train`` is replaced. ``"cumulant"`` with ``proximal`` 1 became RSDQN's ``precondition=True,
+    proximal_weight=1.0`` (its estimate's networks are built fresh, not copied).
 
     :return: the model
     """
@@ -225,14 +236,42 @@ def precondition(model: Any, mean: bool = False) -> Any:
 
     import torch as th
 
-    from sb3_rsreinforce.common.entropic import check_exponent
+    from sb3_rsreinforce.common.entropic import check_exponent, preconditioning
     from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 
-    estimate = copy.deepcopy(model.q_net)
-    estimate.optimizer = th.optim.Adam(estimate.parameters(), lr=model.lr_schedule(1.0))
-    last = [m for m in estimate.modules() if isinstance(m, th.nn.Linear)][-1]  # l = 0 at first: c = 1, plain LinEx
-    th.nn.init.zeros_(last.weight)
-    th.nn.init.zeros_(last.bias)
+    def zeroed() -> Any:
+        network = copy.deepcopy(model.q_net)
+        network.optimizer = th.optim.Adam(network.parameters(), lr=model.lr_schedule(1.0))
+        last = [m for m in network.modules() if isinstance(m, th.nn.Linear)][-1]  # 0 at first: c = 1, plain LinEx
+        th.nn.init.zeros_(last.weight)
+        th.nn.init.zeros_(last.bias)
+        return network
+
+    networks = [zeroed() for _ in range(2 if estimate == "cumulant" else 1)]
+
+    def step(network: Any, fit: Any) -> None:
+        network.optimizer.zero_grad()
+        fit.mean().float().backward()
+        network.optimizer.step()
+
+    def fitted_factor(observations: Any, actions: Any, exponents: Any) -> Any:
+        outputs = [th.gather(network(observations), dim=1, index=actions).double() for network in networks]
+        exponents = exponents.detach()
+        if estimate == "mean":
+            step(networks[0], (exponents - outputs[0]) ** 2)
+            log_partition = outputs[0]
+        elif estimate == "cumulant":  # l = mean + what the exponential adds to it
+            step(networks[0], (exponents - outputs[0]) ** 2)
+            shifted = exponents - outputs[0].detach() - outputs[1]
+            check_exponent(shifted.detach().cpu().numpy(), model.beta, "critic error over its estimate")
+            step(networks[1], th.exp(shifted) + outputs[1])
+            log_partition = outputs[0] + outputs[1].clamp(min=0)
+        else:
+            shifted = exponents - outputs[0]
+            check_exponent(shifted.detach().cpu().numpy(), model.beta, "critic error over its estimate")
+            step(networks[0], th.exp(shifted) + outputs[0])
+            log_partition = outputs[0]
+        return preconditioning(log_partition.detach())
 
     def train(self: Any, gradient_steps: int, batch_size: int = 100) -> None:
         self.policy.set_training_mode(True)
@@ -240,23 +279,18 @@ def precondition(model: Any, mean: bool = False) -> Any:
         for _ in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
             targets = self.td_targets(data)
-            q = th.gather(self.q_net(data.observations), dim=1, index=data.actions.long())
+            actions = data.actions.long()
+            q = th.gather(self.q_net(data.observations), dim=1, index=actions)
             exponents = self.beta * (targets - q).double()
-            log_partition = th.gather(estimate(data.observations), dim=1, index=data.actions.long()).double()
-            shifted = exponents.detach() - log_partition
-            if mean:
-                fit = shifted**2
-            else:
-                check_exponent(shifted.detach().cpu().numpy(), self.beta, "critic error over its estimate")
-                fit = th.exp(shifted) + log_partition
-            estimate.optimizer.zero_grad()
-            fit.mean().float().backward()
-            estimate.optimizer.step()
-            factor = preconditioning(log_partition.detach())
+            factor = 1.0 if estimate is None else fitted_factor(data.observations, actions, exponents)
             check_exponent(exponents.detach().cpu().numpy(), self.beta, "critic error")
-            loss = (2 * (factor * (th.expm1(exponents) - exponents)).mean() / self.beta**2).float()
+            loss = 2 * (factor * (th.expm1(exponents) - exponents)).mean() / self.beta**2
+            if proximal:
+                with th.no_grad():
+                    anchor = th.gather(self.q_net_target(data.observations), dim=1, index=actions)
+                loss = loss + proximal * ((q - anchor).double() ** 2).mean()
             self.policy.optimizer.zero_grad()
-            loss.backward()
+            loss.float().backward()
             checked_critic_gradient_norm(self.policy.optimizer, self.beta)
             self.policy.optimizer.step()
         self._n_updates += gradient_steps
@@ -335,7 +369,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 
 
 def plot(summary: dict[str, Any], path: Path) -> None:
-    """Per arm (columns), each seed's largest and smallest error and its mean Q against training steps (rows)."""
+    """Per arm (rows), each seed's largest and smallest error and its mean Q against training steps (columns)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -348,30 +382,33 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     )
     rows = list(summary.values())
     figure, axes = plt.subplots(
-        len(panels), len(rows), figsize=(2.9 * len(rows) + 1, 7.5), sharex=True, sharey="row", squeeze=False
+        len(rows), len(panels), figsize=(12, 1.75 * len(rows) + 1.2), sharex=True, sharey="col", squeeze=False
     )
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for column, row in enumerate(rows):
+    for line, row in enumerate(rows):
         for index, (seed, run) in enumerate(row["runs"].items()):
             steps = [p["step"] for p in run["probes"]]
-            for line, (_, value) in enumerate(panels):
+            for column, (_, value) in enumerate(panels):
                 values = [value(p) for p in run["probes"]]
                 axis = axes[line, column]
                 axis.plot(steps, values, color=colours[index % len(colours)], label=f"seed {seed}")
                 if run["diverged"]:
                     axis.plot(steps[-1], values[-1], "x", color="black", markersize=8)
-        title = f"{row['arm']}, beta {row['beta']:g}\n{row['diverged']} of {row['seeds']} diverged"
-        axes[0, column].set_title(title, fontsize=9)
+        label = f"{row['arm']}\nbeta {row['beta']:g}\n{row['diverged']} of {row['seeds']} diverged"
+        axes[line, 0].set_ylabel(label, fontsize=8, rotation=0, ha="right", va="center")
+        for axis in axes[line]:
+            axis.grid(alpha=0.3)
+            axis.tick_params(labelsize=7)
+    for column, (title, _) in enumerate(panels):
+        axes[0, column].set_title(f"{title}\n(return units)", fontsize=9)
         axes[-1, column].set_xlabel("training steps")
-    for line, (title, _) in enumerate(panels):
-        axes[line, 0].set_ylabel(f"{title}\n(return units)", fontsize=8)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     handles.append(plt.Line2D([], [], marker="x", color="black", linestyle="none"))
     labels.append("the guard stopped it")
     figure.legend(handles, labels, loc="lower center", ncol=len(labels), frameon=False)
     figure.suptitle("RSDQN on windy LunarLander: the critic's errors on replayed transitions, until the guard stops it")
-    figure.tight_layout(rect=(0, 0.05, 1, 1))
-    figure.savefig(path, dpi=110)
+    figure.tight_layout(rect=(0, 0.02, 1, 0.99))
+    figure.savefig(path, dpi=100)
     plt.close(figure)
 
 
