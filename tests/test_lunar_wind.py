@@ -12,7 +12,7 @@ from sb3_rsreinforce.experiments.studies.lunar_wind import EVAL_EPISODES, LunarR
 
 def arguments(**overrides):
     values = {"algos": ["ppo", "rsppo"], "rsppo_betas": [-0.01, -0.1], "rsdqn_betas": [-0.1], "seeds": 2,
-              "first_seed": 0, "timesteps": None} | overrides  # fmt: skip
+              "first_seed": 0, "timesteps": None, "rsdqn_critics": ["linex"]} | overrides  # fmt: skip
     return argparse.Namespace(**values)
 
 
@@ -24,6 +24,10 @@ def test_runs_go_seed_by_seed_over_every_arm_and_reject_beta_zero():
     assert runs[1].arm == "rsppo_beta-0.01" and runs[1].name == "rsppo_beta-0.01__seed0"
     with pytest.raises(ValueError, match="--rsdqn-betas: beta 0 is the parent's arm"):
         lunar_wind.runs(arguments(algos=["rsdqn"], rsdqn_betas=[0.0]))
+    both = lunar_wind.runs(arguments(algos=["dqn", "rsdqn"], seeds=1, rsdqn_critics=["linex", "preconditioned"]))
+    assert [r.arm for r in both] == ["dqn", "rsdqn_beta-0.1", "rsdqn_beta-0.1_preconditioned"]
+    assert both[2].name == "rsdqn_beta-0.1_preconditioned__seed0" and both[1].name == "rsdqn_beta-0.1__seed0"
+    assert lunar_wind.RSDQN_CRITICS[both[2].critic] == ("precondition:True", "proximal_weight:1.0")
 
 
 def evaluation(crashes: int, landings: int, returns: list[float] | None = None) -> dict:

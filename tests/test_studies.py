@@ -3,6 +3,7 @@ The studies' home: one command line for all, an import graph without a cycle, ev
 every committed summary reproduced byte for byte from the committed records.
 """
 
+import json
 import ast
 import re
 import shlex
@@ -163,6 +164,21 @@ def test_committed_records_read_back_and_reproduce_the_committed_summaries(study
     study.write_outputs(records, tmp_path)
     for name in files:
         assert (tmp_path / name).read_bytes() == (source / name).read_bytes(), f"{folder}/{name}"
+
+
+def test_a_record_written_before_a_spec_field_was_added_is_still_that_runs(tmp_path):
+    from sb3_rsreinforce.experiments.runner import read_run
+
+    run = lunar_wind.LunarRun("rsdqn", -0.081, 3)  # critic "linex", the default of a field added later
+    run.path(tmp_path).parent.mkdir(parents=True)
+    old = {"spec": {"algo": "rsdqn", "beta": -0.081, "seed": 3, "timesteps": None}, "diverged": {}, "train_seconds": 1}
+    run.path(tmp_path).write_text(json.dumps(old))
+    assert read_run(run, tmp_path) == old
+    assert read_run(lunar_wind.LunarRun("rsdqn", -0.081, 3, critic="preconditioned"), tmp_path) is None  # elsewhere
+    run.path(tmp_path).write_text(json.dumps({**old, "spec": {**old["spec"], "seed": 4}}))
+    assert read_run(run, tmp_path) is None  # another run's record at this path
+    run.path(tmp_path).write_text(json.dumps({**old, "spec": {**old["spec"], "wind": 3}}))
+    assert read_run(run, tmp_path) is None  # a field this run does not have
 
 
 def test_report_only_trains_nothing_and_rewrites_the_summary(tmp_path, capsys):

@@ -10,7 +10,6 @@ import json
 import os
 from collections.abc import Sequence
 from contextlib import closing
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -27,12 +26,16 @@ def write_atomically(path: Path, record: dict[str, Any]) -> None:
 
 
 def read_run(spec: Run, out: Path) -> dict[str, Any] | None:
-    """:return: the finished run's record, or None if it is missing, partial, corrupt or of another spec"""
+    """
+    :return: the finished run's record, or None if it is missing, partial, corrupt or of another spec (a spec
+        written before a field with a default was added is the spec with that default)
+    """
     try:
         record = json.loads(spec.path(out).read_text())
-    except (OSError, ValueError):
+        same = type(spec)(**record["spec"]) == spec
+    except (OSError, ValueError, TypeError, KeyError):
         return None
-    if not isinstance(record, dict) or record.get("spec") != asdict(spec) or not spec.is_complete(record):
+    if not same or not spec.is_complete(record):
         return None
     return record
 

@@ -51,6 +51,10 @@ RSPPO_BETAS = (-0.0029, -0.0088, -0.029)
 RSDQN_BETAS = (-0.0081, -0.024, -0.081)
 """``rsreinforce-zoo choose-beta --algo rsppo`` (``rsdqn``) ``--env LunarLander-v3 --env-kwargs enable_wind:True``'s
 proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
+RSDQN_CRITICS = {"linex": (), "preconditioned": ("precondition:True", "proximal_weight:1.0")}
+"""RSDQN's critic in each arm, as the zoo's hyperparameters beyond the shipped entry: the plain LinEx loss (the
+arms first run, which diverged at strong risk aversion), and the preconditioned LinEx loss with the proximal term
+(issue 32's remedy, from the ``critic-divergence`` study)."""
 TRAINING_WIND = 15.0
 WIND_SWEEP = (0.0, 5.0, 10.0, 15.0, 20.0)
 EVAL_EPISODES = 100
@@ -68,10 +72,12 @@ class LunarRun:
     beta: float | None
     seed: int
     timesteps: int | None = None
+    critic: str = "linex"
 
     @property
     def arm(self) -> str:
-        return self.algo if self.beta is None else f"{self.algo}_beta{self.beta:g}"
+        arm = self.algo if self.beta is None else f"{self.algo}_beta{self.beta:g}"
+        return arm if self.critic == "linex" else f"{arm}_{self.critic}"
 
     @property
     def name(self) -> str:
@@ -90,7 +96,7 @@ class LunarRun:
             steps = int(float(config[ENV]["n_timesteps"]))
         else:
             steps = self.timesteps
-        params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"])
+        params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"]) + list(RSDQN_CRITICS[self.critic])
         folder = out / "zoo" / self.name
         start = time.perf_counter()
         try:
@@ -189,6 +195,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     parser.add_argument("--rsppo-betas", nargs="+", type=float, default=list(RSPPO_BETAS))
     parser.add_argument("--rsdqn-betas", nargs="+", type=float, default=list(RSDQN_BETAS))
+    parser.add_argument(
+        "--rsdqn-critics", nargs="+", choices=list(RSDQN_CRITICS), default=list(RSDQN_CRITICS), help="RSDQN's critic losses"
+    )
     add_seed_arguments(parser, 10)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
 
@@ -199,8 +208,13 @@ def runs(args: argparse.Namespace) -> list[LunarRun]:
     for name in ("rsppo_betas", "rsdqn_betas"):
         if any(beta == 0 for beta in getattr(args, name)):
             raise ValueError(f"--{name.replace('_', '-')}: beta 0 is the parent's arm (ppo, dqn), got 0")
+    critics = {algo: args.rsdqn_critics if algo == "rsdqn" else ["linex"] for algo in ALGOS}
     return [
-        LunarRun(algo, beta, seed, args.timesteps) for seed in seed_range(args) for algo in args.algos for beta in betas[algo]
+        LunarRun(algo, beta, seed, args.timesteps, critic)
+        for seed in seed_range(args)
+        for algo in args.algos
+        for critic in critics[algo]
+        for beta in betas[algo]
     ]
 
 
@@ -221,9 +235,10 @@ def episode_measures(evaluation: dict[str, Any]) -> dict[str, float]:
 MEASURES = ("crash_rate", "landing_rate", "hover_rate", "mean", "cvar")
 
 
-def arm_order(record: dict[str, Any]) -> tuple[int, float, int]:
+def arm_order(record: dict[str, Any]) -> tuple[int, int, float, int]:
     spec = record["spec"]
-    return ALGOS.index(spec["algo"]), -(spec["beta"] or 0.0), spec["seed"]
+    critic = list(RSDQN_CRITICS).index(spec.get("critic", "linex"))  # the plain LinEx arms first, as they were run
+    return ALGOS.index(spec["algo"]), critic, -(spec["beta"] or 0.0), spec["seed"]
 
 
 def wind_sweep(rows: Sequence[dict[str, Any]], measure: str) -> dict[str, dict[str, float]]:
@@ -249,6 +264,8 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         spec = all_rows[0]["spec"]
         rows = [row for row in all_rows if "diverged" not in row]
         entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "seeds": len(all_rows)}
+        if "critic" in spec:  # the arms run before the preconditioned critic keep their entries as they were
+            entry["critic"] = spec["critic"]
         entry["diverged"] = len(all_rows) - len(rows)
         entry["train_hours"] = round(sum(row["train_seconds"] for row in all_rows) / 3600, 2)
         if not rows:  # every seed's training diverged: nothing to evaluate
