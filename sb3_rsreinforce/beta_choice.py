@@ -3,7 +3,7 @@ Choosing beta for a new env from a short risk-neutral pilot run: what beta multi
 values of ``|beta| * scale`` (:func:`sb3_rsreinforce.common.risk.propose_betas`).
 
     rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3 [--env-kwargs enable_wind:True] \\
-        [--pilot-steps 100000] [--targets 0.1 0.3 1] [--risk averse] [-o choose_beta.json]
+        [--gym-packages highway_env] [--pilot-steps 100000] [--targets 0.1 0.3 1] [--risk averse] [-o choose_beta.json]
 
 The pilot is the member at ``beta = 0`` (PPO, DQN, REINFORCE exactly) with the shipped zoo entry's other settings,
 built the way ``rsreinforce-zoo train`` builds it, for ``--pilot-steps`` (default: a tenth of the entry's budget).
@@ -12,6 +12,7 @@ episodes), the TD errors ``y - Q(s, a)`` of RSDQN, RSSAC, RSTD3 and RSDDPG on it
 """
 
 import argparse
+import importlib
 import json
 from collections import deque
 from collections.abc import Sequence
@@ -179,6 +180,9 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--algo", required=True, choices=sorted(QUANTITIES), help="the member to choose beta for")
     parser.add_argument("--env", required=True, help="the env id (with a shipped zoo entry, or --conf-file's)")
     parser.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, help="as rl_zoo3's train: k:v ...")
+    parser.add_argument(
+        "--gym-packages", nargs="+", default=[], help="modules to import first, which register the env (highway_env)"
+    )
     parser.add_argument("--conf-file", default=None, help="a YAML of hyperparameters (default: the shipped one)")
     parser.add_argument("--pilot-steps", type=int, default=None, help="the pilot's budget (default: a tenth of the entry's)")
     parser.add_argument("--targets", nargs="+", type=float, default=list(BETA_TARGETS), help="|beta| * scale of each")
@@ -190,6 +194,11 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         parser.error(f"--pilot-steps must be >= 1, got {args.pilot_steps}")
     if any(not target > 0 for target in args.targets):
         parser.error(f"--targets must be positive, got {args.targets}")
+    for package in args.gym_packages:
+        try:
+            importlib.import_module(package)
+        except ImportError as error:
+            parser.error(f"--gym-packages: cannot import {package} ({error})")
     try:
         check_env_id(args.env)
     except ValueError as error:

@@ -19,6 +19,7 @@ below R) or ``--failure-info KEY`` (the last step's ``info[KEY]`` set) says what
 """
 
 import argparse
+import importlib
 import json
 import os
 from collections.abc import Sequence
@@ -146,6 +147,8 @@ def load(
     if args_path.is_file():
         saved = yaml.load(args_path.read_text(), Loader=yaml.UnsafeLoader)  # rl_zoo3's own file
         env_kwargs = saved.get("env_kwargs") or env_kwargs
+        for package in saved.get("gym_packages") or []:  # train's --gym-packages, which registered the env
+            importlib.import_module(package)
     if perturbation:
         wrappers = hyperparams.get("env_wrapper") or []
         wrappers = wrappers if isinstance(wrappers, list) else [wrappers]

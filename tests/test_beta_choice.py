@@ -167,6 +167,10 @@ def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
     assert exit_info.value.code == 2
     expected = "--env CartPol-v1: no such env in gymnasium's registry; did you mean CartPole-v1?"
     assert last == f"rsreinforce-zoo choose-beta: error: {expected}"
+    with pytest.raises(SystemExit) as exit_info:
+        zoo.main(["choose-beta", "--algo", "rsdqn", "--env", "highway-fast-v0", "--gym-packages", "no_such_envs"])
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert exit_info.value.code == 2 and "error: --gym-packages: cannot import no_such_envs" in last
 
 
 def test_the_largest_exponent_is_printed_to_two_significant_figures():

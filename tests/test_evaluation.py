@@ -175,6 +175,23 @@ def test_an_env_without_known_parameters_is_rejected():
         set_physics(RiskyChoiceEnv(), length=1.0)
 
 
+def test_highway_traffic_density_is_set_in_the_envs_config_and_thickens_the_traffic_at_reset():
+    pytest.importorskip("highway_env")
+    import highway_env  # noqa: F401 (registers the envs)
+
+    def spread(env: gym.Env) -> float:
+        env.reset(seed=0)
+        positions = [vehicle.position[0] for vehicle in env.unwrapped.road.vehicles]
+        return max(positions) - min(positions)
+
+    dense = PhysicsPerturbation(gym.make("highway-fast-v0"), vehicles_density=2.0)
+    assert dense.parameters == {"vehicles_density": 2.0} and dense.unwrapped.config["vehicles_density"] == 2.0
+    assert physics(gym.make("highway-fast-v0"), "vehicles_density") == {"vehicles_density": 1}
+    assert spread(dense) == pytest.approx(spread(gym.make("highway-fast-v0")) / 2, rel=0.01)  # the same cars, closer
+    with pytest.raises(TypeError, match="perturbation vehicles_density must be a real number"):
+        set_physics(gym.make("highway-fast-v0"), vehicles_density="2")
+
+
 def test_physics_reads_the_nominal_values_and_names_the_valid_parameters():
     env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5)
     assert physics(gym.make("CartPole-v1"), "length", "force_mag") == {"length": 0.5, "force_mag": 10.0}

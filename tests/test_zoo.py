@@ -266,7 +266,8 @@ def test_every_rsdqn_entry_builds_an_rsdqn_model_through_the_zoo_from_the_shippe
 
     built = {}
     monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
-    zoo.main(["train", "--algo", "rsdqn", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    packages = ["--gym-packages", "highway_env"] if env_id.startswith("highway") else []  # what registers it
+    zoo.main(["train", "--algo", "rsdqn", "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0", *packages])
     model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / "rsdqn.yml").read_text())[env_id]
     assert type(model) is RSDQN and model.beta == entry["beta"] and model.beta < 0
     assert (model.target_update_interval, model.gamma, model.batch_size) == (

@@ -66,3 +66,20 @@ MountainCar-v0:
   exploration_fraction: 0.2
   exploration_final_eps: 0.07
   policy_kwargs: "dict(net_arch=[256, 256])"
+
+# highway-env's own SB3 DQN settings for highway-fast-v0 (its scripts/sb3_highway_dqn.py and docs), plus beta;
+# train with --gym-packages highway_env (which registers the env). Rewards are highway-env's normalised ones, in
+# [0, 1] a step; a collision ends the episode, so what it costs is the rest of the episode's rewards.
+highway-fast-v0:
+  n_timesteps: !!float 2e4
+  policy: 'MlpPolicy'
+  beta: -0.025
+  learning_rate: !!float 5e-4
+  batch_size: 32
+  buffer_size: 15000
+  learning_starts: 200
+  gamma: 0.8
+  train_freq: 1
+  gradient_steps: 1
+  target_update_interval: 50
+  policy_kwargs: "dict(net_arch=[256, 256])"

@@ -1,8 +1,9 @@
 """
-Physical perturbations of classic-control and Box2D envs, for robustness evaluation: set named parameters on the
-unwrapped env and keep the parameters derived from them consistent.
+Physical perturbations of classic-control and Box2D envs, and of highway-env's traffic, for robustness evaluation:
+set named parameters on the unwrapped env and keep the parameters derived from them consistent.
 
     env = PhysicsPerturbation(gym.make("CartPole-v1"), length=1.5)   # polemass_length follows
+    env = PhysicsPerturbation(gym.make("highway-fast-v0"), vehicles_density=2.0)   # from the next reset
 """
 
 import numbers
@@ -31,6 +32,10 @@ PARAMETERS: dict[str, dict[str, type]] = {
 # The native vector envs (gymnasium's CartPole, our batched Acrobot) keep the single env's parameters, by name.
 PARAMETERS["CartPoleVectorEnv"] = PARAMETERS["CartPoleEnv"]
 PARAMETERS["AcrobotVectorEnv"] = PARAMETERS["AcrobotEnv"]
+CONFIGURED = ("HighwayEnv", "HighwayEnvFast")
+"""highway-env's envs, whose parameters live in their ``config`` dict and take effect at the next ``reset``."""
+for _kind in CONFIGURED:
+    PARAMETERS[_kind] = {"vehicles_density": float}
 
 
 def _cartpole_derived(env: Any) -> None:
@@ -71,7 +76,11 @@ def physics(env: gym.Env, *names: str) -> dict[str, Any]:
     :raises ValueError: a name the env does not have (the message lists the valid ones)
     """
     _valid_parameters(env.unwrapped, names)
-    return {name: getattr(env.unwrapped, name) for name in names}
+    return {name: _value(env.unwrapped, name) for name in names}
+
+
+def _value(unwrapped: Any, name: str) -> Any:
+    return unwrapped.config[name] if type(unwrapped).__name__ in CONFIGURED else getattr(unwrapped, name)
 
 
 def set_physics(env: gym.Env | VectorEnv, **parameters: Any) -> dict[str, Any]:
@@ -89,10 +98,14 @@ def set_physics(env: gym.Env | VectorEnv, **parameters: Any) -> dict[str, Any]:
     valid = _valid_parameters(unwrapped, parameters)
     checked = {name: _checked(name, value, valid[name]) for name, value in parameters.items()}
     for name, value in checked.items():
-        setattr(unwrapped, name, value)
+        if kind in CONFIGURED:
+            highway: Any = unwrapped  # highway-env's config, which gymnasium's types do not know
+            highway.config[name] = value
+        else:
+            setattr(unwrapped, name, value)
     if kind in DERIVED:
         DERIVED[kind](unwrapped)
-    return {name: getattr(unwrapped, name) for name in checked}
+    return {name: _value(unwrapped, name) for name in checked}
 
 
 class PhysicsPerturbation(gym.Wrapper):

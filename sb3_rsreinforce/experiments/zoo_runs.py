@@ -20,6 +20,7 @@ def zoo_train(
     hyperparams: Sequence[str] = (),
     conf_file: str | None = None,
     env_kwargs: Sequence[str] = (),
+    gym_packages: Sequence[str] = (),
 ) -> None:
     """
     Train as a zoo user does: ``rsreinforce-zoo train`` in a subprocess, with the shipped config (or rl_zoo3's own
@@ -34,6 +35,7 @@ def zoo_train(
     :param conf_file: a YAML file of hyperparameters (``--conf-file``); None: the shipped one
     :param env_kwargs: ``--env-kwargs`` entries, e.g. ``["enable_wind:True"]`` (the saved ``args.yml`` keeps them, and
         :func:`zoo_evaluate` builds its test env with them)
+    :param gym_packages: ``--gym-packages`` modules, imported to register the env (``args.yml`` keeps them too)
     :raises subprocess.CalledProcessError: if training fails (its ``stderr`` holds what the training printed)
     """
     command = [
@@ -48,6 +50,8 @@ def zoo_train(
         command += ["-params", *hyperparams]
     if env_kwargs:
         command += ["--env-kwargs", *env_kwargs]
+    if gym_packages:
+        command += ["--gym-packages", *gym_packages]
     environment = {**os.environ, "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     result = subprocess.run(command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     sys.stderr.write(result.stderr)  # what the training printed (its warnings too), as it would have without the pipe

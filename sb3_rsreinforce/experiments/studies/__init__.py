@@ -16,6 +16,7 @@ from sb3_rsreinforce.experiments.studies import (
     execution,
     execution_options,
     gaussian_choice,
+    highway,
     paper,
     risky_layouts,
     risky_path,
@@ -64,5 +65,6 @@ STUDIES: dict[str, Command] = {
     "execution-options": command(execution_options),
     "risky-layouts": command(risky_layouts),
     "critic-divergence": command(critic_divergence),
+    "highway": command(highway),
 }
 """Every study by its command name."""
