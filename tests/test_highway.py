@@ -1,4 +1,4 @@
-"""Benchmark 4's study (highway-fast-v0): its runs, the DQN arm's settings, and its summary of hand-made records."""
+"""Benchmark 5's study (highway-fast-v0): its runs, the DQN arm's settings, and its summary of hand-made records."""
 
 import argparse
 import json

@@ -94,6 +94,11 @@ def test_the_frontier_is_risk_evals_own_with_crashes_as_failures():
     assert points[0]["failure_rate"]["iqm"] == pytest.approx(0.3) and points[1]["failure_rate"]["iqm"] == pytest.approx(0.1)
     assert points[0]["mean"]["iqm"] == pytest.approx(35.0)
     assert np.isclose(points[1]["cvar"]["iqm"], -100.0)
+    # the same beta with the preconditioned critic is a point of its own
+    both = [record("rsdqn", -0.081, 0, 40, 10), record("rsdqn", -0.081, 0, 10, 10)]
+    both[1]["spec"] = LunarRun("rsdqn", -0.081, 0, critic="preconditioned").__dict__ | {}
+    labels = [p["label"] for p in frontier_points(lunar_wind.frontier_results(both), 0.1, failure_info="crashed")]
+    assert labels == ["rsdqn, beta=-0.081", "rsdqn (preconditioned), beta=-0.081"]
 
 
 def test_an_unfinished_evaluation_is_not_a_finished_run():

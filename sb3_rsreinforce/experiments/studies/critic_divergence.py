@@ -53,6 +53,7 @@ ARMS: dict[str, dict[str, Any]] = {
     "preconditioned_proximal": {},
     "cumulant_proximal": {},
     "cumulant": {},
+    "rsdqn_remedy": {"precondition": True, "proximal_weight": 1.0},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
@@ -65,7 +66,8 @@ LinEx loss plus ``PROXIMAL_WEIGHT (Q(s, a) - Q_target(s, a))^2``, the target net
 (zero wherever the online and target networks agree, so at any fixed point); ``preconditioned_proximal``, both;
 ``cumulant_proximal``, the same with the estimate in two parts: the mean of ``beta u`` by least squares, and what
 ``log E[exp(beta u)]`` adds to it (at least 0, by Jensen) fitted by ``exp()`` on the centred exponents; ``cumulant``,
-that estimate without the proximal term."""
+that estimate without the proximal term; ``rsdqn_remedy``, RSDQN's own ``precondition=True, proximal_weight=1.0``
+(what ``cumulant_proximal`` became, with the estimate's networks built fresh)."""
 PROTOTYPES = {
     "preconditioned": ("exp", 0.0),
     "preconditioned_mean": ("mean", 0.0),

@@ -1,5 +1,5 @@
 """
-Benchmark 4: collisions on highway-env's ``highway-fast-v0``, and what fewer of them cost in speed (issue 32).
+Benchmark 5: collisions on highway-env's ``highway-fast-v0``, and what fewer of them cost in speed (issue 32).
 
 Every arm trains on ``highway-fast-v0`` at highway-env's defaults (3 lanes, 20 other vehicles, ``vehicles_density``
 1, 30 decisions a run) through the RL Zoo, with the shipped entry of ``zoo_configs/rsdqn.yml`` (highway-env's own
@@ -37,7 +37,7 @@ from sb3_rsreinforce.experiments.statistics import iqm_with_interval
 from sb3_rsreinforce.experiments.studies.lunar_wind import RSDQN_CRITICS, diverged, interval_text, steps_before
 from sb3_rsreinforce.experiments.zoo_runs import zoo_train
 
-HELP = "benchmark 4: collision rate and speed on highway-env's highway-fast-v0, DQN against RSDQN"
+HELP = "benchmark 5: collision rate and speed on highway-env's highway-fast-v0, DQN against RSDQN"
 OUT = "runs/highway"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = (("zoo", ("rl_zoo3",)), ("highway", ("highway_env",)))
 

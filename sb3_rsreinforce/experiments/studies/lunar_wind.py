@@ -358,9 +358,9 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "cvar": {f"{CVAR_ALPHA:g}": measures["cvar"]},
             "info_flags": [code == "C" for code in sampled["outcomes"]],
         }
-        spec = record["spec"]
-        run = {"model": LunarRun(**spec).name, "algo": spec["algo"], "beta": spec["beta"], "perturbation": {}}
-        results.append({**run, "report": report})
+        run = LunarRun(**record["spec"])
+        algo = run.algo if run.critic == "linex" else f"{run.algo} ({run.critic})"  # a point of its own, so named
+        results.append({"model": run.name, "algo": algo, "beta": run.beta, "perturbation": {}, "report": report})
     return results
 
 
@@ -397,8 +397,8 @@ def plot_wind_sweep(summary: dict[str, Any], path: Path) -> None:
         axis.set_title(f"{parent.upper()} and RS{parent.upper()} (trained at wind_power {TRAINING_WIND:g})", fontsize=10)
         axis.set(xlabel="wind_power at evaluation (gymnasium's units)", xticks=WIND_SWEEP)
         axis.grid(alpha=0.3)
-        axis.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below: off the data
-    axes[0].set_ylabel("crash rate, deterministic actions (fraction of episodes)")
+        axis.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)  # below: off the data
+    axes[0].set_ylabel("crash rate, deterministic actions\n(fraction of episodes)")
     figure.savefig(path, dpi=110)
 
 
