@@ -172,6 +172,9 @@ def test_preconditioning_turns_the_expected_linex_gradient_into_the_log_partitio
     assert factor[1].item() == pytest.approx(-3.0 / (math.exp(-3.0) - 1.0), rel=1e-12)  # 3.157
     # c(l) (exp(l) - 1) = l: the expected LinEx gradient E[exp(beta u) - 1] = exp(l) - 1 becomes l, linear in the gap
     np.testing.assert_allclose((factor * th.expm1(log_partition)).numpy(), log_partition.numpy(), rtol=1e-9, atol=1e-12)
+    clipped = preconditioning(log_partition, clip=2.5)  # and with a clip, l clipped: Huber's loss of the gap
+    assert (clipped > 0).all() and clipped[3].item() == 1.0
+    np.testing.assert_allclose((clipped * th.expm1(log_partition)).numpy(), [-2.5, -2.5, -1e-8, 0.0, 2.0, 2.5], atol=1e-12)
 
 
 @pytest.mark.parametrize("beta", [-0.7, 0.4])

@@ -114,12 +114,13 @@ def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_mov
     assert shift == pytest.approx(moved, abs=0.01)
 
 
-@pytest.mark.parametrize("estimate", ["exact", "mean"])
+@pytest.mark.parametrize(("estimate", "clip"), [("exact", None), ("mean", None), ("exact", 0.2)])
 @pytest.mark.parametrize("beta", [-0.5, -0.1, 0.5])
-def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, estimate):
+def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, estimate, clip):
     # RSDQN's precondition=True and proximal_weight, on the expected update of the grid's tabular critic: a target
     # network copied every 5 steps, each (s, a)'s LinEx gradient times c(l) of an estimate l of log E[exp(beta u)]
-    # (exact: what the estimate converges to; mean: E[beta u] alone, a rough one), plus 2 (Q - Q_target).
+    # (exact: what the estimate converges to; mean: E[beta u] alone, a rough one; with a clip, the expected pull at
+    # most 0.2), plus 2 (Q - Q_target).
     probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
     optimum = entropic_optimum(model, beta, 1.0)
     q = np.zeros(probabilities.shape[:2])
@@ -129,7 +130,7 @@ def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, es
         z = beta * (entropic.q_targets(rewards, terminal, anchors, 1.0) - q[:, :, None])
         rough = np.sum(probabilities * z, axis=2)
         exact = np.log(np.sum(probabilities * np.exp(z), axis=2))
-        factors = entropic.preconditioning(th.as_tensor(exact if estimate == "exact" else rough)).numpy()
+        factors = entropic.preconditioning(th.as_tensor(exact if estimate == "exact" else rough), clip).numpy()
         gradient = -2 * factors * np.sum(probabilities * np.expm1(z), axis=2) / beta + 2 * (q - anchors)
         q -= 0.05 * gradient
         if step % 5 == 4 and np.abs(q - anchors).max() < 1e-12:
@@ -208,6 +209,7 @@ def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
         ({"normalize_weights": "yes"}, TypeError, "normalize_weights"),
         ({"max_exponent": 0.0}, ValueError, r"max_exponent must be a finite real number > 0"),
         ({"precondition": 1}, TypeError, "precondition must be True or False"),
+        ({"precondition_clip": 0.0}, ValueError, r"precondition_clip must be a finite real number > 0"),
         ({"proximal_weight": -1.0}, ValueError, r"proximal_weight must be in \[0.0, inf\]"),
         ({"proximal_weight": "1"}, TypeError, "proximal_weight"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
@@ -275,10 +277,11 @@ def preconditioning_by_hand(log_partition: th.Tensor) -> th.Tensor:
 
 
 def test_save_load_keeps_the_preconditioners_estimate_and_its_optimizer(tmp_path):
-    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, precondition=True, proximal_weight=0.5, **SMALL).learn(300)
+    options = {"precondition": True, "precondition_clip": 2.0, "proximal_weight": 0.5}
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, **options, **SMALL).learn(300)
     model.save(tmp_path / "model")
     loaded = RSDQN.load(tmp_path / "model")
-    assert (loaded.precondition, loaded.proximal_weight) == (True, 0.5)
+    assert (loaded.precondition, loaded.precondition_clip, loaded.proximal_weight) == (True, 2.0, 0.5)
     saved = model.log_partition_net.state_dict()
     for name, mine in loaded.log_partition_net.state_dict().items():
         assert th.equal(mine, saved[name])

@@ -346,20 +346,24 @@ def linex_q_iteration(
     )
 
 
-def preconditioning(log_partition: th.Tensor) -> th.Tensor:
+def preconditioning(log_partition: th.Tensor, clip: float | None = None) -> th.Tensor:
     """
     The factor ``c(l) = l / (exp(l) - 1)`` (1 at ``l = 0``, positive everywhere) of an estimate ``l`` of
     ``log E[exp(beta u) | s, a]``. The LinEx gradient's expectation at ``(s, a)``, ``E[exp(beta u)] - 1 =
     exp(l) - 1``, times ``c(l)`` is ``l``: linear in the certainty-equivalent gap ``beta (CE - Q)`` on both sides,
-    where alone it is bounded (by 1) on one side and exponential on the other. A factor of ``(s, a)`` alone leaves each
-    ``(s, a)``'s zero, the certainty equivalent, where it was, however rough the estimate.
+    where alone it is bounded (by 1) on one side and exponential on the other. With ``clip`` the factor is
+    ``clip(l, -clip, clip) / (exp(l) - 1)``, so that expectation is ``l`` clipped: Huber's loss of the gap, bounded
+    and of one size on both sides. A factor of ``(s, a)`` alone leaves each ``(s, a)``'s zero, the certainty
+    equivalent, where it was, however rough the estimate.
 
     :param log_partition: the estimates ``l``, any shape
+    :param clip: the largest expected pull, in units of ``beta u`` (None: unclipped)
     :return: ``c(l)``, the shape and dtype of ``log_partition``
     """
     small = log_partition.abs() < 1e-6
     safe = th.where(small, th.ones_like(log_partition), log_partition)
-    return th.where(small, 1.0 - log_partition / 2, safe / th.expm1(safe))
+    pulled = safe if clip is None else safe.clamp(-clip, clip)
+    return th.where(small, 1.0 - log_partition / 2, pulled / th.expm1(safe))
 
 
 def log_partition_loss(exponents: th.Tensor, mean: th.Tensor, excess: th.Tensor, beta: float) -> th.Tensor:

@@ -55,8 +55,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     any fixed point of the target network's updates.
 
     Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent``,
-    ``precondition``, ``proximal_weight`` and ``cvar_alpha`` is DQN's, in DQN's order, so a positional call means what
-    it means for DQN (see SB3's DQN for its paper and code). Those eight are keyword-only.
+    ``precondition``, ``precondition_clip``, ``proximal_weight`` and ``cvar_alpha`` is DQN's, in DQN's order, so a
+    positional call means what it means for DQN (see SB3's DQN for its paper and code). Those nine are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -102,6 +102,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param precondition: Multiply each transition's LinEx term by ``c(l) = l / (exp(l) - 1)`` of the
         :class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`'s ``l(s, a)``, fitted at each gradient step;
         the fixed point is kept. Off by default (``beta == 0``: ignored)
+    :param precondition_clip: With ``precondition``, clip each ``(s, a)``'s expected pull ``l`` to
+        ``[-precondition_clip, precondition_clip]`` (Huber's loss of the certainty-equivalent gap, in units of
+        ``beta u``); the fixed point is kept. None (the default): unclipped
     :param proximal_weight: Add ``proximal_weight`` times the mean ``(Q(s, a) - Q_target(s, a))^2`` to the loss (the
         target network's own value at ``(s, a)``), at least 0; the fixed point is kept. 0 (the default): none
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
@@ -149,6 +152,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         normalize_weights: bool = False,
         max_exponent: float | None = None,
         precondition: bool = False,
+        precondition_clip: float | None = None,
         proximal_weight: float = 0.0,
         cvar_alpha: float = 0.1,
     ) -> None:
@@ -158,6 +162,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         self.normalize_weights = check_bool("normalize_weights", normalize_weights)
         self.max_exponent = None if max_exponent is None else check_positive_real("max_exponent", max_exponent)
         self.precondition = check_bool("precondition", precondition)
+        self.precondition_clip = (
+            None if precondition_clip is None else check_positive_real("precondition_clip", precondition_clip)
+        )
         self.proximal_weight = check_real("proximal_weight", proximal_weight, 0.0)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
@@ -247,7 +254,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             factors = fit = None
             if estimate is not None:  # c(l) of the estimate l(s, a), and the estimate's own fit to this batch
                 mean, excess = estimate(replay_data.observations, replay_data.actions)
-                factors = preconditioning((mean + excess.clamp(min=0)).detach().double())
+                factors = preconditioning((mean + excess.clamp(min=0)).detach().double(), self.precondition_clip)
                 fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta)
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
             loss = critic_loss(errors, self.beta, self.normalize_weights, self.max_exponent, factors)
@@ -284,6 +291,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "normalize_weights": self.normalize_weights,
             "max_exponent": self.max_exponent,
             "precondition": self.precondition,
+            "precondition_clip": self.precondition_clip,
             "proximal_weight": self.proximal_weight,
         }
 

@@ -54,6 +54,7 @@ ARMS: dict[str, dict[str, Any]] = {
     "cumulant_proximal": {},
     "cumulant": {},
     "rsdqn_remedy": {"precondition": True, "proximal_weight": 1.0},
+    "rsdqn_remedy_clipped": {"precondition": True, "precondition_clip": 1.0, "proximal_weight": 1.0},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
@@ -67,7 +68,8 @@ LinEx loss plus ``PROXIMAL_WEIGHT (Q(s, a) - Q_target(s, a))^2``, the target net
 ``cumulant_proximal``, the same with the estimate in two parts: the mean of ``beta u`` by least squares, and what
 ``log E[exp(beta u)]`` adds to it (at least 0, by Jensen) fitted by ``exp()`` on the centred exponents; ``cumulant``,
 that estimate without the proximal term; ``rsdqn_remedy``, RSDQN's own ``precondition=True, proximal_weight=1.0``
-(what ``cumulant_proximal`` became, with the estimate's networks built fresh)."""
+(what ``cumulant_proximal`` became, with the estimate's networks built fresh); ``rsdqn_remedy_clipped``, the same
+with ``precondition_clip=1``: each ``(s, a)``'s expected pull clipped to 1 in units of ``beta u``."""
 PROTOTYPES = {
     "preconditioned": ("exp", 0.0),
     "preconditioned_mean": ("mean", 0.0),
@@ -320,8 +322,18 @@ def runs(args: argparse.Namespace) -> list[DivergenceRun]:
     ]
 
 
+SERIES = {
+    "step": lambda p: p["step"],
+    "u_max": lambda p: p["u_quantiles"][-1],
+    "u_min": lambda p: p["u_quantiles"][0],
+    "q_mean": lambda p: p["q_mean"],
+}
+"""What ``probes.png`` draws of every probe, kept per run in the summary (the records keep the rest)."""
+
+
 def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Per arm and beta: the seeds, how many diverged and where, and each seed's probes."""
+    """Per arm and beta: the seeds, how many diverged and where, each seed's probes shown in ``summary.md`` and the
+    series that ``probes.png`` draws."""
     summary: dict[str, Any] = {}
     for record in sorted(records, key=lambda r: (list(ARMS).index(r["spec"]["arm"]), -r["spec"]["beta"], r["spec"]["seed"])):
         spec = record["spec"]
@@ -335,7 +347,14 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         if record["diverged"]:
             row["diverged"] += 1
             row["diverged_at"].append(record["steps"])
-        row["runs"][str(spec["seed"])] = {"steps": record["steps"], "diverged": record["diverged"], "probes": record["probes"]}
+        probes = record["probes"]
+        shown = sorted({0, len(probes) // 2, *range(max(0, len(probes) - 3), len(probes))})
+        row["runs"][str(spec["seed"])] = {
+            "steps": record["steps"],
+            "diverged": record["diverged"],
+            "probes": [probes[index] for index in shown],  # the first, the middle and the last three; all in the record
+            "series": {name: [value(p) for p in probes] for name, value in SERIES.items()},
+        }
     return summary
 
 
@@ -351,10 +370,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     ]
     for row in summary.values():
         for seed, run in row["runs"].items():
-            probes = run["probes"]
-            shown = sorted({0, len(probes) // 2, *range(max(0, len(probes) - 3), len(probes))})
-            for index in shown:
-                p = probes[index]
+            for p in run["probes"]:
                 quantiles = p["u_quantiles"]
                 lines.append(
                     f"| {row['arm']} | {row['beta']:g} | {seed} | {p['step']} | {quantiles[0]:.1f} | {quantiles[1]:.1f} "
@@ -378,20 +394,20 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     panels = (
-        ("largest u: Q far below its target", lambda p: p["u_quantiles"][-1]),
-        ("smallest u: Q far above its target", lambda p: p["u_quantiles"][0]),
-        ("mean Q(s, a)", lambda p: p["q_mean"]),
+        ("largest u: Q far below its target", "u_max"),
+        ("smallest u: Q far above its target", "u_min"),
+        ("mean Q(s, a)", "q_mean"),
     )
     rows = list(summary.values())
     figure, axes = plt.subplots(
-        len(rows), len(panels), figsize=(12, 1.75 * len(rows) + 1.2), sharex=True, sharey="col", squeeze=False
+        len(rows), len(panels), figsize=(12, 1.9 * len(rows) + 1.2), sharex="row", sharey="col", squeeze=False
     )
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for line, row in enumerate(rows):
         for index, (seed, run) in enumerate(row["runs"].items()):
-            steps = [p["step"] for p in run["probes"]]
-            for column, (_, value) in enumerate(panels):
-                values = [value(p) for p in run["probes"]]
+            steps = run["series"]["step"]
+            for column, (_, name) in enumerate(panels):
+                values = run["series"][name]
                 axis = axes[line, column]
                 axis.plot(steps, values, color=colours[index % len(colours)], label=f"seed {seed}")
                 if run["diverged"]:

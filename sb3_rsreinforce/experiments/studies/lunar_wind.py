@@ -51,10 +51,15 @@ RSPPO_BETAS = (-0.0029, -0.0088, -0.029)
 RSDQN_BETAS = (-0.0081, -0.024, -0.081)
 """``rsreinforce-zoo choose-beta --algo rsppo`` (``rsdqn``) ``--env LunarLander-v3 --env-kwargs enable_wind:True``'s
 proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
-RSDQN_CRITICS = {"linex": (), "preconditioned": ("precondition:True", "proximal_weight:1.0")}
+RSDQN_CRITICS = {
+    "linex": (),
+    "preconditioned": ("precondition:True", "proximal_weight:1.0"),
+    "preconditioned_clipped": ("precondition:True", "precondition_clip:1.0", "proximal_weight:1.0"),
+}
 """RSDQN's critic in each arm, as the zoo's hyperparameters beyond the shipped entry: the plain LinEx loss (the
-arms first run, which diverged at strong risk aversion), and the preconditioned LinEx loss with the proximal term
-(issue 32's remedy, from the ``critic-divergence`` study)."""
+arms first run, which diverged at strong risk aversion), the preconditioned LinEx loss with the proximal term
+(issue 32's first remedy, from the ``critic-divergence`` study), and the same with each ``(s, a)``'s expected pull
+clipped to 1 (its second, after the first stopped at 83k steps)."""
 TRAINING_WIND = 15.0
 WIND_SWEEP = (0.0, 5.0, 10.0, 15.0, 20.0)
 EVAL_EPISODES = 100
