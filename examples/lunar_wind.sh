@@ -12,9 +12,10 @@ rsreinforce-zoo choose-beta --algo rsdqn --env LunarLander-v3 --env-kwargs enabl
 
 # 2. PPO and DQN with rl_zoo3's tuned settings, RSPPO and RSDQN with the shipped entries at those betas (the study's
 #    defaults), 10 seeds each, at the zoo's budgets (1e6 steps for PPO and RSPPO, 1e5 for DQN and RSDQN). RSDQN runs
-#    with each critic of --rsdqn-critics (default: linex, the plain LinEx loss, and preconditioned, issue 32's remedy:
-#    -params precondition:True proximal_weight:1.0). Each model: 100 episodes with sampled and with deterministic
-#    actions, and 100 deterministic ones at wind_power 0, 5, 10, 20.
+#    with each critic of --rsdqn-critics (default: all three; linex, the plain LinEx loss; preconditioned, issue 32's
+#    first remedy, -params precondition:True proximal_weight:1.0; preconditioned_clipped, the same with
+#    precondition_clip:1.0). Each model: 100 episodes with sampled and with deterministic actions, and 100
+#    deterministic ones at wind_power 0, 5, 10, 20.
 python -m sb3_rsreinforce.experiments lunar-wind --seeds 10 --workers 2 \
     --rsppo-betas -0.0029 -0.0088 -0.029 --rsdqn-betas -0.0081 -0.024 -0.081 --out "$out"
 
