@@ -27,7 +27,7 @@ def test_runs_go_seed_by_seed_over_every_arm_and_reject_beta_zero():
         highway.runs(arguments(rsdqn_betas=[0.0]))
 
 
-def test_the_dqn_arm_takes_the_shipped_entry_less_rsdqns_own_keys(tmp_path):
+def test_the_dqn_arm_takes_the_shipped_entry_less_rsdqns_own_keys(tmp_path, monkeypatch):
     entry = highway.shipped_entry()
     written = yaml.safe_load(highway.dqn_config(tmp_path).read_text())[highway.ENV]
     assert written == {key: value for key, value in entry.items() if key != "beta"}  # the entry's only RSDQN key
@@ -36,6 +36,9 @@ def test_the_dqn_arm_takes_the_shipped_entry_less_rsdqns_own_keys(tmp_path):
         5e-4, 15000, 200, 32
     )  # fmt: skip
     assert (written["gamma"], written["target_update_interval"], float(written["n_timesteps"])) == (0.8, 50, 2e4)
+    # every RSDQN-only parameter is left out, whichever the entry names
+    monkeypatch.setattr(highway, "shipped_entry", lambda: {**entry, "precondition": True, "precondition_clip": 1.0})
+    assert yaml.safe_load(highway.dqn_config(tmp_path).read_text())[highway.ENV] == written
 
 
 def evaluation(collisions: int, speed: float, returns: list[float] | None = None) -> dict:

@@ -48,8 +48,6 @@ ALGOS = ("dqn", "rsdqn")
 RSDQN_BETAS = (-0.11, -0.33, -1.1)
 """``choose-beta``'s proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot of 2000 steps: TD-error scale
 0.90, largest 3.87; ``choose_beta_rsdqn.json``)."""
-RSDQN_KEYS = ("beta", "double_q", "clip_gradients", "normalize_weights", "max_exponent", "precondition", "proximal_weight")
-"""RSDQN's own hyperparameters, left out of the entry for the DQN arm."""
 TRAINING_DENSITY = 1.0
 DENSITY_SWEEP = (1.0, 1.5, 2.0)
 EVAL_EPISODES = 100
@@ -138,11 +136,18 @@ def shipped_entry() -> dict[str, Any]:
 
 
 def dqn_config(out: Path) -> Path:
-    """:return: a YAML under ``out`` with the shipped entry less RSDQN's own keys: the DQN arm's settings"""
+    """:return: a YAML under ``out`` with the shipped entry less RSDQN's own parameters: the DQN arm's settings"""
     import yaml
 
+    import inspect
+
+    from stable_baselines3 import DQN
+
+    from sb3_rsreinforce import RSDQN
+
+    own = set(inspect.signature(RSDQN.__init__).parameters) - set(inspect.signature(DQN.__init__).parameters)
     path = out / "dqn.yml"
-    settings = {key: value for key, value in shipped_entry().items() if key not in RSDQN_KEYS}
+    settings = {key: value for key, value in shipped_entry().items() if key not in own}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump({ENV: settings}))
     return path
