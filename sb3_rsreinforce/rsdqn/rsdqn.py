@@ -249,18 +249,19 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             target_q_values = self.td_targets(replay_data)
-            current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=replay_data.actions.long())
+            actions = replay_data.actions.long()
+            current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=actions)
             errors = target_q_values - current_q_values
             factors = fit = None
             if estimate is not None:  # c(l) of the estimate l(s, a), and the estimate's own fit to this batch
-                mean, excess = estimate(replay_data.observations, replay_data.actions)
+                mean, excess = estimate(replay_data.observations, actions)
                 factors = preconditioning((mean + excess.clamp(min=0)).detach().double(), self.precondition_clip)
                 fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta)
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
             loss = critic_loss(errors, self.beta, self.normalize_weights, self.max_exponent, factors)
             if self.proximal_weight:
                 with th.no_grad():  # the target network's own value at (s, a)
-                    anchors = th.gather(self.q_net_target(replay_data.observations), 1, replay_data.actions.long())
+                    anchors = th.gather(self.q_net_target(replay_data.observations), 1, actions)
                 loss = loss + self.proximal_weight * ((current_q_values - anchors) ** 2).mean()
             losses.append(loss.item())
             for optimizer in optimizers:
