@@ -209,6 +209,47 @@ def test_the_log_partition_fit_is_smallest_at_the_mean_and_the_log_partition_of_
         log_partition_loss(th.tensor([200.0]), th.zeros(1), th.zeros(1), -0.5)
 
 
+def test_per_error_caps_are_each_errors_own_and_the_log_partition_fit_caps_its_tail():
+    errors = th.tensor([1.0, -2.0, -10.0], dtype=th.float64, requires_grad=True)  # beta u: -0.5, 1, 5 at beta -0.5
+    caps = th.tensor([0.0, 0.5, 4.0], dtype=th.float64)  # the first binds nowhere, the others at 0.5 and 4
+    factors = th.tensor([2.0, 1.0, 0.5], dtype=th.float64)
+    [gradient] = th.autograd.grad(critic_loss(errors, -0.5, max_exponent=caps, factors=factors), [errors])
+    weights = [2.0 * math.expm1(-0.5), math.expm1(0.5), 0.5 * math.expm1(4.0)]  # factor times exp(min(beta u, cap)) - 1
+    np.testing.assert_allclose(gradient.numpy(), [2 * w / -0.5 / 3 for w in weights], rtol=1e-6)
+    same = critic_loss(errors, -0.5, max_exponent=th.full((3,), 3.0, dtype=th.float64))
+    assert same.item() == critic_loss(errors, -0.5, max_exponent=3.0).item()  # a number is a cap for every error
+    far = th.tensor([-400.0], dtype=th.float64)  # beta u = 200
+    with pytest.raises(ExponentialWeightError, match="critic error"):  # a weight past e^88 is the guard's, cap or not
+        critic_loss(far, -0.5, max_exponent=th.tensor([100.0], dtype=th.float64))
+    tiny = th.tensor([math.exp(-150.0)], dtype=th.float64)  # the guard weighs the factor in: e^(200 - 150) is fine
+    assert critic_loss(far, -0.5, factors=tiny).isfinite()
+    # the estimate's fit: past the cap each sample's pull on excess stops at exp(cap)
+    z = th.tensor([-1.0, 0.5, 6.0], dtype=th.float64)
+    m = th.zeros(3, dtype=th.float64, requires_grad=True)
+    e = th.zeros(3, dtype=th.float64, requires_grad=True)
+    _, pull = th.autograd.grad(log_partition_loss(z, m, e, -0.5, max_exponent=2.0), [m, e])
+    np.testing.assert_allclose(pull.numpy(), [(1 - math.exp(x)) / 3 for x in (-1.0, 0.5, 2.0)], rtol=1e-6)
+    assert log_partition_loss(th.tensor([200.0]), th.zeros(1), th.zeros(1), -0.5, max_exponent=2.0).isfinite()
+
+
+def test_a_capped_log_partition_fit_keeps_its_minimiser_when_the_cap_passes_every_outcomes_log_odds():
+    # z takes -1 and 4 with probabilities 0.9 and 0.1. At the minimiser, z - mean - excess = z - log E[exp z] is at most
+    # log(1 / p) for an outcome of probability p: here 4 - log(0.9 e^-1 + 0.1 e^4) = 1.67 < log 10 = 2.30.
+    outcomes, probabilities = np.array([-1.0, 4.0]), np.array([0.9, 0.1])
+    mean_z = float(probabilities @ outcomes)
+    excess_z = math.log(probabilities @ np.exp(outcomes - mean_z))
+    z = th.tensor([-1.0] * 9 + [4.0], dtype=th.float64)
+
+    def excess_pull(cap: float) -> float:
+        m = th.full((10,), mean_z, dtype=th.float64, requires_grad=True)
+        e = th.full((10,), excess_z, dtype=th.float64, requires_grad=True)
+        return th.autograd.grad(log_partition_loss(z, m, e, -0.5, max_exponent=cap), [m, e])[1].sum().item()
+
+    assert 4.0 - mean_z - excess_z < math.log(10)
+    assert excess_pull(math.log(10)) == pytest.approx(0.0, abs=1e-6)  # the minimiser kept
+    assert excess_pull(1.0) > 0.05  # a cap under the largest outcome's log-odds moves it down
+
+
 def actor_comparison(beta: float, gamma: float, tilt: bool, discount: bool, gae_lambda: float) -> tuple[float, float]:
     """(cosine, norm ratio) of the expected actor update against the exact gradient of E_{s0}[V_0(s0)]."""
     policy = exact_policy()

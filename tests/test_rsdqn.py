@@ -117,12 +117,32 @@ def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_mov
 @pytest.mark.parametrize(("estimate", "clip"), [("exact", None), ("mean", None), ("exact", 0.2)])
 @pytest.mark.parametrize("beta", [-0.5, -0.1, 0.5])
 def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, estimate, clip):
-    # RSDQN's precondition=True and proximal_weight, on the expected update of the grid's tabular critic: a target
-    # network copied every 5 steps, each (s, a)'s LinEx gradient times c(l) of an estimate l of log E[exp(beta u)]
-    # (exact: what the estimate converges to; mean: E[beta u] alone, a rough one; with a clip, the expected pull at
-    # most 0.2), plus 2 (Q - Q_target).
-    probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
-    optimum = entropic_optimum(model, beta, 1.0)
+    model = grid_dp.model(SlipperyGridEnv())
+    np.testing.assert_allclose(tabular_remedy(model, beta, estimate, clip), entropic_optimum(model, beta, 1.0), atol=1e-6)
+
+
+@pytest.mark.parametrize(("over", "moved"), [(4.0, False), (3.0, True)])
+def test_a_cap_above_the_estimate_keeps_the_grids_fixed_point_when_it_passes_every_outcomes_log_odds(over, moved):
+    # At the fixed point the estimate is 0 and an outcome of probability p has beta u <= log(1/p). On the grid at
+    # beta -0.5 the largest beta u there is 3.6 (the capped-loss test above): a cap 4 above the estimate binds nowhere
+    # at the optimum, a cap 3 above it moves the fixed point.
+    model = grid_dp.model(SlipperyGridEnv())
+    optimum = entropic_optimum(model, -0.5, 1.0)
+    q = tabular_remedy(model, -0.5, "exact", 1.0, over)
+    shift = np.abs(q - optimum).max()
+    assert shift > 1.0 if moved else shift < 1e-6
+
+
+def tabular_remedy(
+    model: tuple[np.ndarray, np.ndarray, np.ndarray], beta: float, estimate: str, clip: float | None, over: float | None = None
+) -> np.ndarray:
+    """
+    RSDQN's precondition=True, precondition_clip, max_exponent_over_estimate and proximal_weight on the expected update
+    of the grid's tabular critic: a target network copied every 5 steps, each (s, a)'s LinEx gradient (beta u capped
+    at l + over) times c(l) of an estimate l of log E[exp(beta u)] (exact: what the estimate converges to; mean:
+    E[beta u] alone, a rough one; with a clip, the expected pull at most clip), plus 2 (Q - Q_target).
+    """
+    probabilities, rewards, terminal = model
     q = np.zeros(probabilities.shape[:2])
     for step in range(20_000):
         if step % 5 == 0:
@@ -130,12 +150,15 @@ def test_the_preconditioned_proximal_critic_keeps_the_grids_fixed_point(beta, es
         z = beta * (entropic.q_targets(rewards, terminal, anchors, 1.0) - q[:, :, None])
         rough = np.sum(probabilities * z, axis=2)
         exact = np.log(np.sum(probabilities * np.exp(z), axis=2))
-        factors = entropic.preconditioning(th.as_tensor(exact if estimate == "exact" else rough), clip).numpy()
+        log_partition = exact if estimate == "exact" else rough
+        factors = entropic.preconditioning(th.as_tensor(log_partition), clip).numpy()
+        if over is not None:
+            z = np.minimum(z, log_partition[:, :, None] + over)
         gradient = -2 * factors * np.sum(probabilities * np.expm1(z), axis=2) / beta + 2 * (q - anchors)
         q -= 0.05 * gradient
         if step % 5 == 4 and np.abs(q - anchors).max() < 1e-12:
             break
-    np.testing.assert_allclose(q, optimum, atol=1e-6)
+    return q
 
 
 @pytest.mark.slow
@@ -210,6 +233,9 @@ def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
         ({"max_exponent": 0.0}, ValueError, r"max_exponent must be a finite real number > 0"),
         ({"precondition": 1}, TypeError, "precondition must be True or False"),
         ({"precondition_clip": 0.0}, ValueError, r"precondition_clip must be a finite real number > 0"),
+        ({"precondition": True, "max_exponent_over_estimate": -1.0}, ValueError, "max_exponent_over_estimate must be"),
+        ({"max_exponent_over_estimate": 5.0}, ValueError, r"max_exponent_over_estimate=5.0 needs precondition=True"),
+        ({"precondition_clip": 1.0}, ValueError, r"precondition_clip=1.0 needs precondition=True"),
         ({"proximal_weight": -1.0}, ValueError, r"proximal_weight must be in \[0.0, inf\]"),
         ({"proximal_weight": "1"}, TypeError, "proximal_weight"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
@@ -235,10 +261,12 @@ def test_save_load_keeps_the_options_and_the_q_network(tmp_path):
     assert loaded.num_timesteps == 500
 
 
-def test_the_preconditioned_step_is_the_hand_built_one():
+@pytest.mark.parametrize("over", [None, 0.05])
+def test_the_preconditioned_step_is_the_hand_built_one(over):
     import copy
 
-    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, precondition=True, proximal_weight=0.7, **SMALL).learn(300)
+    options = {"precondition": True, "proximal_weight": 0.7, "max_exponent_over_estimate": over}
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, **options, **SMALL).learn(300)
     estimate = model.log_partition_net
     q_net, log_partition = copy.deepcopy(model.q_net), copy.deepcopy(estimate)
     q_optimizer = th.optim.Adam(q_net.parameters(), lr=model.lr_schedule(1.0))
@@ -246,6 +274,9 @@ def test_the_preconditioned_step_is_the_hand_built_one():
     e_optimizer = th.optim.Adam(log_partition.parameters(), lr=model.lr_schedule(1.0))
     e_optimizer.load_state_dict(copy.deepcopy(estimate.optimizer.state_dict()))
     batch = model.replay_buffer.sample(32)
+    rewards = batch.rewards.clone()
+    rewards[::2] = -10.0  # beta u near 5 on half the batch, where the cap binds
+    batch = batch._replace(rewards=rewards)
     model.replay_buffer.sample = lambda *args, **kwargs: batch
     model.train(1, 32)
 
@@ -255,13 +286,22 @@ def test_the_preconditioned_step_is_the_hand_built_one():
     mean = th.gather(log_partition.mean(batch.observations), 1, actions).double()
     excess = th.gather(log_partition.excess(batch.observations), 1, actions).double()
     z = -0.5 * (targets.double() - q)
-    c = preconditioning_by_hand(mean.detach() + excess.detach().clamp(min=0))
-    linex = 2 * (c * (th.exp(z) - 1 - z)).mean() / 0.25
+    estimated = mean.detach() + excess.detach().clamp(min=0)
+    c = preconditioning_by_hand(estimated)
+    if over is None:
+        linex = 2 * (c * (th.exp(z) - 1 - z)).mean() / 0.25
+    else:  # past l + over, the tangent line
+        cap = estimated + over
+        capped = th.minimum(z, cap)
+        assert bool((z > cap).any()) and bool((z < cap).any())  # the cap binds on some of the batch, not all
+        linex = 2 * (c * (th.exp(capped) - 1 - capped + (th.exp(capped) - 1) * (z - capped))).mean() / 0.25
     with th.no_grad():
         anchors = th.gather(model.q_net_target(batch.observations), 1, actions).double()
     proximal = 0.7 * ((q - anchors) ** 2).mean()
     zd = z.detach()
-    fit = ((zd - mean) ** 2 + th.exp(zd - mean.detach() - excess) + excess).mean()
+    shifted = zd - mean.detach() - excess
+    tail = th.exp(shifted) if over is None else th.exp(shifted.clamp(max=over)) * (1 + shifted - shifted.clamp(max=over))
+    fit = ((zd - mean) ** 2 + tail + excess).mean()
     q_optimizer.zero_grad(), e_optimizer.zero_grad()
     (linex + proximal + fit).float().backward()
     q_optimizer.step(), e_optimizer.step()
@@ -277,11 +317,11 @@ def preconditioning_by_hand(log_partition: th.Tensor) -> th.Tensor:
 
 
 def test_save_load_keeps_the_preconditioners_estimate_and_its_optimizer(tmp_path):
-    options = {"precondition": True, "precondition_clip": 2.0, "proximal_weight": 0.5}
+    options = {"precondition": True, "precondition_clip": 2.0, "max_exponent_over_estimate": 9.0, "proximal_weight": 0.5}
     model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, **options, **SMALL).learn(300)
     model.save(tmp_path / "model")
     loaded = RSDQN.load(tmp_path / "model")
-    assert (loaded.precondition, loaded.precondition_clip, loaded.proximal_weight) == (True, 2.0, 0.5)
+    assert {key: getattr(loaded, key) for key in options} == options
     saved = model.log_partition_net.state_dict()
     for name, mine in loaded.log_partition_net.state_dict().items():
         assert th.equal(mine, saved[name])

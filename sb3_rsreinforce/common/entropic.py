@@ -19,8 +19,6 @@ only beta times a TD error (or a sum of TD errors) is exponentiated.
   puts on step t (with ``gamma^t``), from the sums of :func:`td_sums_before`.
 """
 
-import math
-
 import numpy as np
 import torch as th
 
@@ -114,7 +112,7 @@ def critic_loss(
     errors: th.Tensor,
     beta: float,
     normalize_weights: bool = False,
-    max_exponent: float | None = None,
+    max_exponent: float | th.Tensor | None = None,
     factors: th.Tensor | None = None,
 ) -> th.Tensor:
     """
@@ -126,30 +124,35 @@ def critic_loss(
     the same direction at a bounded scale; a batch-wide factor leaves the zero of a whole batch's gradient where it
     was (the mean ``exp(beta u)`` is 1 there). With ``max_exponent`` the loss goes on linearly past
     ``beta u = max_exponent``, so no weight exceeds ``exp(max_exponent)``: that moves the fixed point toward the
-    median wherever a target's ``beta u`` passes it (a Huber-like LinEx). ``factors`` multiply each error's term
-    (held constant): a positive factor of the state and action alone, as :func:`preconditioning`'s, leaves each
-    ``(s, a)``'s zero where it was.
+    median wherever a target's ``beta u`` passes it (a Huber-like LinEx); a tensor of caps, one per error, caps each
+    error at its own (as RSDQN's ``max_exponent_over_estimate``, a cap above an estimate of each ``(s, a)``'s
+    ``log E[exp(beta u)]``). ``factors`` multiply each error's term (held constant): a positive factor of the state
+    and action alone, as :func:`preconditioning`'s, leaves each ``(s, a)``'s zero where it was.
 
     :param errors: ``y - V``, the critic's targets minus its predictions
     :param beta: the risk parameter
     :param normalize_weights: divide by the batch's mean ``exp(beta u)`` (ignored at ``beta == 0``)
-    :param max_exponent: where ``beta u`` passes it, the loss's slope stays ``exp(max_exponent) - 1`` (None: exact)
+    :param max_exponent: where ``beta u`` passes it, the loss's slope stays ``exp(max_exponent) - 1``: a number, or
+        one per error, the shape of ``errors`` (None: exact)
     :param factors: a positive factor per error, the shape of ``errors`` (None: 1; ignored at ``beta == 0``)
     :return: a scalar tensor, float32
-    :raises ExponentialWeightError: if ``exp(beta u)`` overflows float32 (an error past e^88)
+    :raises ExponentialWeightError: if an error's weight, ``exp(beta u)`` (capped, times its factor), overflows
+        float32 (past e^88)
     """
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
     if max_exponent is None:
-        check_exponent(np.array([float(u.detach().max())]), beta, "critic error")  # one number leaves the device
         capped = u
-        terms = th.expm1(u) - u
     else:  # exact up to the cap, then the tangent line
-        capped = u.clamp(max=max_exponent)
-        terms = th.expm1(capped) - capped + math.expm1(max_exponent) * (u - capped)
-    if factors is not None:
-        terms = factors.detach().double() * terms
+        cap = max_exponent.detach().double() if isinstance(max_exponent, th.Tensor) else th.full_like(u, max_exponent)
+        capped = th.minimum(u, cap)
+    held = None if factors is None else factors.detach().double()
+    weights = capped if held is None else capped + th.log(held)  # the log of each error's weight in the gradient
+    check_exponent(np.array([float(weights.detach().max())]), beta, "critic error")  # one number leaves the device
+    terms = th.expm1(capped) - capped + th.expm1(capped) * (u - capped)  # expm1(u) - u where no cap binds
+    if held is not None:
+        terms = held * terms
     loss = 2 * terms.mean() / beta**2
     if normalize_weights:  # by the weights the loss uses (capped ones, with the cap)
         loss = loss / th.exp(capped.detach()).mean()
@@ -366,7 +369,9 @@ def preconditioning(log_partition: th.Tensor, clip: float | None = None) -> th.T
     return th.where(small, 1.0 - log_partition / 2, pulled / th.expm1(safe))
 
 
-def log_partition_loss(exponents: th.Tensor, mean: th.Tensor, excess: th.Tensor, beta: float) -> th.Tensor:
+def log_partition_loss(
+    exponents: th.Tensor, mean: th.Tensor, excess: th.Tensor, beta: float, max_exponent: float | None = None
+) -> th.Tensor:
     """
     The fit of an estimate ``mean + max(excess, 0)`` of ``log E[exp(z) | s, a]`` from samples ``z = beta u``: least
     squares for ``mean`` (smallest at ``E[z]``), and ``exp(z - mean - excess) + excess`` with ``mean`` held
@@ -377,11 +382,16 @@ def log_partition_loss(exponents: th.Tensor, mean: th.Tensor, excess: th.Tensor,
     :param mean: the estimates of ``E[z]``, the shape of ``exponents``
     :param excess: the estimates of ``log E[exp(z - mean)]``, the shape of ``exponents``
     :param beta: the risk parameter (for the guard's message)
+    :param max_exponent: where ``z - mean - excess`` passes it, ``exp()`` goes on as its tangent line, so no sample
+        weighs more than ``exp(max_exponent)``; the minimiser is kept wherever every outcome of ``z`` at ``(s, a)``
+        has probability at least ``exp(-max_exponent)`` (None: exact)
     :return: a scalar tensor, the two fits' mean sum, float32
     :raises ExponentialWeightError: if ``exp(z - mean - excess)`` overflows float32
     """
     z = exponents.detach().double()
     mean, excess = mean.double(), excess.double()
     shifted = z - mean.detach() - excess
-    check_exponent(np.array([float(shifted.detach().max())]), beta, "critic error over its estimate")
-    return ((z - mean) ** 2 + th.exp(shifted) + excess).mean().float()
+    capped = shifted if max_exponent is None else shifted.clamp(max=max_exponent)
+    check_exponent(np.array([float(capped.detach().max())]), beta, "critic error over its estimate")
+    tail = th.exp(capped) + th.exp(capped) * (shifted - capped)  # exp(shifted) up to the cap, then its tangent
+    return ((z - mean) ** 2 + tail + excess).mean().float()

@@ -55,8 +55,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     any fixed point of the target network's updates.
 
     Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent``,
-    ``precondition``, ``precondition_clip``, ``proximal_weight`` and ``cvar_alpha`` is DQN's, in DQN's order, so a
-    positional call means what it means for DQN (see SB3's DQN for its paper and code). Those nine are keyword-only.
+    ``precondition``, ``precondition_clip``, ``max_exponent_over_estimate``, ``proximal_weight`` and ``cvar_alpha``
+    is DQN's, in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its paper and
+    code). Those ten are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -105,6 +106,13 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param precondition_clip: With ``precondition``, clip each ``(s, a)``'s expected pull ``l`` to
         ``[-precondition_clip, precondition_clip]`` (Huber's loss of the certainty-equivalent gap, in units of
         ``beta u``); the fixed point is kept. None (the default): unclipped
+    :param max_exponent_over_estimate: With ``precondition``, continue each transition's LinEx term linearly past
+        ``beta u = l(s, a) + max_exponent_over_estimate``, and the estimate's own fit likewise past
+        ``max_exponent_over_estimate`` above it: no transition's ``beta u`` counts for more than that above the
+        estimate, however far the estimate lags. At the fixed point (``l = 0``) an outcome of probability ``p`` has
+        ``beta u <= log(1/p)``, so the fixed point is kept wherever every outcome of the target at ``(s, a)`` has
+        probability at least ``exp(-max_exponent_over_estimate)`` (a replay buffer of ``N`` transitions: ``log N``
+        suffices). None (the default): uncapped
     :param proximal_weight: Add ``proximal_weight`` times the mean ``(Q(s, a) - Q_target(s, a))^2`` to the loss (the
         target network's own value at ``(s, a)``), at least 0; the fixed point is kept. 0 (the default): none
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
@@ -153,6 +161,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         max_exponent: float | None = None,
         precondition: bool = False,
         precondition_clip: float | None = None,
+        max_exponent_over_estimate: float | None = None,
         proximal_weight: float = 0.0,
         cvar_alpha: float = 0.1,
     ) -> None:
@@ -165,6 +174,15 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         self.precondition_clip = (
             None if precondition_clip is None else check_positive_real("precondition_clip", precondition_clip)
         )
+        self.max_exponent_over_estimate = (
+            None
+            if max_exponent_over_estimate is None
+            else check_positive_real("max_exponent_over_estimate", max_exponent_over_estimate)
+        )
+        estimate_options = {"precondition_clip": precondition_clip, "max_exponent_over_estimate": max_exponent_over_estimate}
+        for name, value in estimate_options.items():
+            if value is not None and not self.precondition:
+                raise ValueError(f"{name}={value!r} needs precondition=True: it acts on the preconditioner's estimate")
         self.proximal_weight = check_real("proximal_weight", proximal_weight, 0.0)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
@@ -253,12 +271,17 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=actions)
             errors = target_q_values - current_q_values
             factors = fit = None
+            caps: float | th.Tensor | None = self.max_exponent
             if estimate is not None:  # c(l) of the estimate l(s, a), and the estimate's own fit to this batch
                 mean, excess = estimate(replay_data.observations, actions)
-                factors = preconditioning((mean + excess.clamp(min=0)).detach().double(), self.precondition_clip)
-                fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta)
+                log_partition = (mean + excess.clamp(min=0)).detach().double()
+                factors = preconditioning(log_partition, self.precondition_clip)
+                over = self.max_exponent_over_estimate
+                if over is not None:  # a cap above the estimate (and under max_exponent, where both are set)
+                    caps = log_partition + over if caps is None else (log_partition + over).clamp(max=caps)
+                fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta, over)
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
-            loss = critic_loss(errors, self.beta, self.normalize_weights, self.max_exponent, factors)
+            loss = critic_loss(errors, self.beta, self.normalize_weights, caps, factors)
             if self.proximal_weight:
                 with th.no_grad():  # the target network's own value at (s, a)
                     anchors = th.gather(self.q_net_target(replay_data.observations), 1, actions)
@@ -293,6 +316,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "max_exponent": self.max_exponent,
             "precondition": self.precondition,
             "precondition_clip": self.precondition_clip,
+            "max_exponent_over_estimate": self.max_exponent_over_estimate,
             "proximal_weight": self.proximal_weight,
         }
 

@@ -55,11 +55,16 @@ RSDQN_CRITICS = {
     "linex": (),
     "preconditioned": ("precondition:True", "proximal_weight:1.0"),
     "preconditioned_clipped": ("precondition:True", "precondition_clip:1.0", "proximal_weight:1.0"),
-}
+    "preconditioned_capped": (
+        "precondition:True", "precondition_clip:1.0", "max_exponent_over_estimate:11.0", "proximal_weight:1.0",
+    ),
+}  # fmt: skip
 """RSDQN's critic in each arm, as the zoo's hyperparameters beyond the shipped entry: the plain LinEx loss (the
 arms first run, which diverged at strong risk aversion), the preconditioned LinEx loss with the proximal term
 (issue 32's first remedy, from the ``critic-divergence`` study), and the same with each ``(s, a)``'s expected pull
-clipped to 1 (its second, after the first stopped at 83k steps)."""
+clipped to 1 (its second, after the first stopped at 83k steps), and the same with no transition's ``beta u`` counted
+for more than 11 above the estimate (its third, after the second stopped at 51k steps on one transition's weight;
+11 > log 50,000, the replay buffer, so the fixed point is kept)."""
 TRAINING_WIND = 15.0
 WIND_SWEEP = (0.0, 5.0, 10.0, 15.0, 20.0)
 EVAL_EPISODES = 100
