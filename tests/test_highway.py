@@ -77,6 +77,8 @@ def test_the_summary_gives_each_arms_collisions_speed_and_returns_as_iqms_over_s
     assert json.loads((tmp_path / "summary.json").read_text()) == document
     markdown = (tmp_path / "summary.md").read_text()
     assert markdown.startswith("**Partial results**") and markdown == capsys.readouterr().out
+    assert "[0.20,\u00a00.40]" in markdown  # an interval does not wrap inside its cell
+    markdown = markdown.replace("\u00a0", " ")
     assert "| dqn | 2 | 0.30 [0.20, 0.40] | 27.00 [26.00, 28.00] | 0.70 [0.60, 0.80] | 15.50 [14.00, 17.00]" in markdown
     assert "| rsdqn_beta-1_preconditioned | 0.05 [0.05, 0.05] | 22.00 [22.00, 22.00] | 0.20 [0.20, 0.20] | 21.00" in markdown
     assert "CPU-hours: 0.33 (training and evaluation)." in markdown

@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+from sb3_rsreinforce.experiments import zoo_runs
 from sb3_rsreinforce.experiments.studies import lunar_wind
 from sb3_rsreinforce.experiments.studies.lunar_wind import EVAL_EPISODES, LunarRun
 
@@ -76,6 +77,8 @@ def test_the_summary_gives_each_arms_rates_and_returns_as_iqms_over_seeds(tmp_pa
     assert json.loads((tmp_path / "summary.json").read_text()) == document
     markdown = (tmp_path / "summary.md").read_text()
     assert markdown.startswith("**Partial results**") and markdown == capsys.readouterr().out
+    assert "[0.20,\u00a00.40]" in markdown  # an interval does not wrap inside its cell
+    markdown = markdown.replace("\u00a0", " ")
     assert "| ppo | 2 | 0.30 [0.20, 0.40] | 0.20 [0.10, 0.30] | 0.50 [0.50, 0.50] | 35.0 [5.0, 65.0] | -100.0" in markdown
     assert "Hover rate (truncated at 1000 steps) on the wind sweep (deterministic actions):" in markdown
     assert (
@@ -112,9 +115,9 @@ def test_an_unfinished_evaluation_is_not_a_finished_run():
 def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
     error = "the LinEx gradient's norm is 2.9841e+29 (beta=-0.081): its square overflows float32. Use a smaller |beta|."
     removed = "rsreinforce-zoo train: removed f/rsdqn/LunarLander-v3_1: no model was saved (its Monitor files had recorded "
-    stderr = "a warning\n" + lunar_wind.DIVERGED + error + "\n" + removed + "8123 steps)\n"
-    assert lunar_wind.diverged(stderr) == error and lunar_wind.diverged("ValueError: something else\n") is None
-    assert lunar_wind.steps_before(stderr) == 8123 and lunar_wind.steps_before("") == 0
+    stderr = "a warning\n" + zoo_runs.DIVERGED + error + "\n" + removed + "8123 steps)\n"
+    assert zoo_runs.diverged(stderr) == error and zoo_runs.diverged("ValueError: something else\n") is None
+    assert zoo_runs.steps_before(stderr) == 8123 and zoo_runs.steps_before("") == 0
     failed = [
         {"spec": LunarRun("rsdqn", -0.081, seed).__dict__ | {}, "timesteps": 100, "train_seconds": 18.0,
          "diverged": {"error": error, "steps_before": 8000 + seed}}
@@ -129,3 +132,34 @@ def test_an_arm_whose_training_diverged_is_reported_as_such(tmp_path, capsys):
     assert "| rsdqn_beta-0.081 | 2 (2 diverged) | diverged in training |" in markdown
     assert "- rsdqn_beta-0.081: 2 of 2 seeds, after [8000, 8001] steps" in markdown
     assert (tmp_path / "frontier.png").is_file() and (tmp_path / "wind_sweep.png").is_file()  # the evaluated arms
+
+
+def test_a_run_is_trained_then_evaluated_and_one_stopped_by_the_guard_is_recorded_not_raised(tmp_path, monkeypatch):
+    import subprocess
+
+    calls: list[tuple] = []
+    stderr = zoo_runs.DIVERGED + "the LinEx gradient's norm is 3.6e+21\n"
+
+    def train(*args, **kwargs):
+        calls.append(("train", args[0], args[4], tuple(args[5])))
+        if args[0] == "rsdqn":
+            raise subprocess.CalledProcessError(1, ["rsreinforce-zoo"], stderr=stderr)
+
+    def evaluate(algo, folder, deterministic, seed, wind_power=None):
+        calls.append(("evaluate", deterministic, seed, wind_power))
+        return evaluation(0, 0)
+
+    monkeypatch.setattr(lunar_wind, "zoo_train", train)
+    monkeypatch.setattr(lunar_wind, "evaluate", evaluate)
+    finished = LunarRun("dqn", None, 3, timesteps=500).train(tmp_path)
+    assert calls[0] == ("train", "dqn", 500, (lunar_wind.WRAPPER,))
+    assert calls[1:3] == [("evaluate", False, 1003, None), ("evaluate", True, 1003, None)]
+    assert [c[3] for c in calls[3:]] == [w for w in lunar_wind.WIND_SWEEP if w != lunar_wind.TRAINING_WIND]
+    assert set(finished["evaluations"]) == {"sampled", "deterministic", "wind0", "wind5", "wind10", "wind20"}
+    assert finished["spec"]["seed"] == 3 and finished["timesteps"] == 500 and finished["eval_seconds"] >= 0
+    stopped = LunarRun("rsdqn", -0.081, 3, timesteps=500, critic="preconditioned_capped").train(tmp_path)
+    assert stopped["diverged"] == {"error": "the LinEx gradient's norm is 3.6e+21", "steps_before": 0}
+    assert "evaluations" not in stopped and calls[-1][0] == "train" and "max_exponent_over_estimate:11.0" in calls[-1][3]
+    stderr = "ValueError: something else\n"  # any other failure is the sweep's, and raises
+    with pytest.raises(subprocess.CalledProcessError):
+        LunarRun("rsdqn", -0.081, 4, timesteps=500).train(tmp_path)

@@ -377,15 +377,15 @@ def test_a_failed_train_removes_its_experiment_folder_and_the_latest_experiment_
 
 
 def test_a_training_stopped_by_the_guard_is_one_line_and_exit_code_1(tmp_path, capsys):
-    from sb3_rsreinforce.experiments.studies import lunar_wind
+    from sb3_rsreinforce.experiments import zoo_runs
 
     args = ["train", "--algo", "rsreinforce", "-f", str(tmp_path), "--eval-freq", "-1", "-n", "2000", "--seed", "0"]
     with pytest.raises(SystemExit) as info:  # beta * R of about 1000 at beta 50: out of float32's range
         zoo.main([*args, "-params", "beta:50.0", "n_episodes:2"])
     err = capsys.readouterr().err
     assert info.value.code == 1 and "Traceback" not in err
-    assert lunar_wind.diverged(err) is not None and "overflow (beta=50.0" in lunar_wind.diverged(err)
-    assert lunar_wind.steps_before(err) > 0 and not list((tmp_path / "rsreinforce").iterdir())
+    assert zoo_runs.diverged(err) is not None and "overflow (beta=50.0" in zoo_runs.diverged(err)
+    assert zoo_runs.steps_before(err) > 0 and not list((tmp_path / "rsreinforce").iterdir())
 
 
 def test_risk_eval_names_a_misspelled_env_and_the_closest_registered_one(tmp_path, capsys):

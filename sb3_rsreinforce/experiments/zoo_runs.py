@@ -7,8 +7,13 @@ included). Needs the ``zoo`` extra.
 import os
 import subprocess
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+DIVERGED = "rsreinforce-zoo train: error: ExponentialWeightError: "
+"""How a member's training ends when its exponential weights overflow (the guard's error, one line on stderr)."""
 
 
 def zoo_train(
@@ -95,3 +100,121 @@ def zoo_evaluate(
     finally:
         test_env.close()
     return list(report.returns)
+
+
+def diverged(stderr: str | None) -> str | None:
+    """:return: the guard's message, if the training stopped on it (a line of ``stderr``); else None"""
+    lines = [line for line in (stderr or "").splitlines() if line.startswith(DIVERGED)]
+    return lines[-1].removeprefix(DIVERGED) if lines else None
+
+
+def steps_before(stderr: str | None) -> int:
+    """
+    The steps of the finished episodes of a training that failed: ``rsreinforce-zoo train`` removes its experiment
+    folder (no model was saved) and says how many steps its Monitor files had recorded. 0 where it says nothing.
+    """
+    from sb3_rsreinforce.zoo import REMOVED
+
+    found = REMOVED.findall(stderr or "")
+    return int(found[-1]) if found else 0
+
+
+def zoo_run_record(
+    spec: dict[str, Any], timesteps: int, train: Callable[[], None], evaluate: Callable[[], dict[str, Any]]
+) -> dict[str, Any]:
+    """
+    A study's record of one run through the zoo: ``train()`` (a :func:`zoo_train` call), then ``evaluate()`` (the
+    final model's evaluations, by name), each timed. A training that stops on the exponential-weight guard is an
+    outcome of the arm, not a failure of the sweep (a rerun would stop the same way): its record has ``diverged``,
+    the guard's message and the steps of the episodes finished before it, in place of evaluations.
+
+    :param spec: the run's specification, as the runner keeps it
+    :param timesteps: the training budget
+    :param train: trains the run's model
+    :param evaluate: evaluates it
+    :return: ``spec``, ``timesteps``, ``train_seconds``, and ``eval_seconds`` with ``evaluations`` (or ``diverged``)
+    :raises subprocess.CalledProcessError: if the training failed on anything but the guard
+    """
+    start = time.perf_counter()
+    try:
+        train()
+    except subprocess.CalledProcessError as error:
+        message = diverged(error.stderr)
+        if message is None:
+            raise
+        return {
+            "spec": spec,
+            "timesteps": timesteps,
+            "train_seconds": round(time.perf_counter() - start, 1),
+            "diverged": {"error": message, "steps_before": steps_before(error.stderr)},
+        }
+    trained = time.perf_counter()
+    evaluations = evaluate()
+    return {
+        "spec": spec,
+        "timesteps": timesteps,
+        "train_seconds": round(trained - start, 1),
+        "eval_seconds": round(time.perf_counter() - trained, 1),
+        "evaluations": evaluations,
+    }
+
+
+def zoo_episodes(
+    algo: str,
+    env: str,
+    folder: Path,
+    episodes: int,
+    *,
+    deterministic: bool,
+    seed: int,
+    setting: dict[str, float],
+    n_envs: int,
+    callback: Callable[[dict[str, Any], dict[str, Any]], None],
+) -> tuple[list[float], list[int]]:
+    """
+    The final model's episodes through SB3's ``evaluate_policy``, on the test env that ``risk-eval`` builds (the
+    saved env kwargs and wrapper, at the physics ``setting``), with ``callback`` reading each step (``evaluate_policy``'s
+    callback: its locals hold the step's ``info``, ``done`` and env index ``i``).
+
+    :return: the returns (2 decimals) and lengths
+    """
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from sb3_rsreinforce.risk_eval import load
+    from sb3_rsreinforce.zoo import register
+
+    register()
+    model, test_env = load(algo, env, str(folder), 0, setting, seed=seed, n_envs=n_envs)
+    test_env.seed(seed)
+    try:
+        returns, lengths = evaluate_policy(
+            model, test_env, episodes, deterministic=deterministic, return_episode_rewards=True, warn=False, callback=callback
+        )
+    finally:
+        test_env.close()
+    assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
+    return [round(float(r), 2) for r in returns], lengths
+
+
+def frontier_result(
+    name: str, algo: str, beta: float | None, returns: list[float], measures: dict[str, float], cvar_alpha: float,
+    failures: list[bool],
+) -> dict[str, Any]:  # fmt: skip
+    """
+    One model's evaluation as a result of ``risk-eval`` (for its ``frontier_points``), at the nominal physics.
+
+    :param name: the model's name
+    :param algo: its label in the frontier (an arm's critic named in it where arms differ by critic)
+    :param beta: its beta (None: a parent)
+    :param returns: the episodes' returns
+    :param measures: their ``mean`` and ``cvar`` (at ``cvar_alpha``)
+    :param cvar_alpha: the CVaR's tail fraction
+    :param failures: per episode, whether it failed (``risk-eval``'s info flags)
+    """
+    report = {
+        "returns": returns,
+        "mean": measures["mean"],
+        "cvar": {f"{cvar_alpha:g}": measures["cvar"]},
+        "info_flags": failures,
+    }
+    return {"model": name, "algo": algo, "beta": beta, "perturbation": {}, "report": report}

@@ -23,8 +23,7 @@ and ``density_sweep.png``.
 """
 
 import argparse
-import subprocess
-import time
+import functools
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,9 +32,9 @@ from typing import Any
 import numpy as np
 
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
-from sb3_rsreinforce.experiments.statistics import iqm_with_interval
-from sb3_rsreinforce.experiments.studies.lunar_wind import RSDQN_CRITICS, diverged, interval_text, steps_before
-from sb3_rsreinforce.experiments.zoo_runs import zoo_train
+from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
+from sb3_rsreinforce.experiments.studies.lunar_wind import RSDQN_CRITICS
+from sb3_rsreinforce.experiments.zoo_runs import frontier_result, zoo_episodes, zoo_run_record, zoo_train
 
 HELP = "benchmark 5: collision rate and speed on highway-env's highway-fast-v0, DQN against RSDQN"
 OUT = "runs/highway"
@@ -86,34 +85,21 @@ class HighwayRun:
             conf_file: str | None = str(dqn_config(out))
         else:
             params, conf_file = [f"beta:{self.beta!r}", *RSDQN_CRITICS[self.critic]], None
-        start = time.perf_counter()
-        try:
-            zoo_train(self.algo, ENV, self.seed, folder, steps, params, conf_file=conf_file, gym_packages=GYM_PACKAGES)
-        except subprocess.CalledProcessError as error:
-            message = diverged(error.stderr)
-            if message is None:
-                raise
-            return {  # an outcome of the arm, as in lunar-wind: a rerun would diverge the same way
-                "spec": asdict(self),
-                "timesteps": steps,
-                "train_seconds": round(time.perf_counter() - start, 1),
-                "diverged": {"error": message, "steps_before": steps_before(error.stderr)},
+
+        def evaluations() -> dict[str, Any]:
+            found = {
+                "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
+                "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
             }
-        trained = time.perf_counter()
-        evaluations = {
-            "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
-            "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
-        }
-        for density in DENSITY_SWEEP:
-            if density != TRAINING_DENSITY:
-                evaluations[f"density{density:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, density)
-        return {
-            "spec": asdict(self),
-            "timesteps": steps,
-            "train_seconds": round(trained - start, 1),
-            "eval_seconds": round(time.perf_counter() - trained, 1),
-            "evaluations": evaluations,
-        }
+            for density in DENSITY_SWEEP:
+                if density != TRAINING_DENSITY:
+                    found[f"density{density:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, density)
+            return found
+
+        train = functools.partial(
+            zoo_train, self.algo, ENV, self.seed, folder, steps, params, conf_file=conf_file, gym_packages=GYM_PACKAGES
+        )
+        return zoo_run_record(asdict(self), steps, train, evaluations)
 
     def is_complete(self, record: dict[str, Any]) -> bool:
         if "diverged" in record:
@@ -137,10 +123,9 @@ def shipped_entry() -> dict[str, Any]:
 
 def dqn_config(out: Path) -> Path:
     """:return: a YAML under ``out`` with the shipped entry less RSDQN's own parameters: the DQN arm's settings"""
-    import yaml
-
     import inspect
 
+    import yaml
     from stable_baselines3 import DQN
 
     from sb3_rsreinforce import RSDQN
@@ -161,14 +146,7 @@ def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, density: f
     :return: per episode, the return (2 decimals), length, collision (``"C"`` or ``"-"``), mean speed (m/s) and mean
         high-speed reward term
     """
-    from stable_baselines3.common.evaluation import evaluate_policy
-
-    from sb3_rsreinforce.risk_eval import load
-    from sb3_rsreinforce.zoo import register
-
-    register()
     setting = {} if density is None else {"vehicles_density": density}
-    model, env = load(algo, ENV, str(folder), 0, setting, seed=seed, n_envs=EVAL_ENVS)
     crashed: list[str] = []
     speeds: list[float] = []
     high: list[float] = []
@@ -184,16 +162,12 @@ def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, density: f
             high.append(round(float(np.mean([h for _, h in steps])), 4))
             steps.clear()
 
-    env.seed(seed)
-    try:
-        returns, lengths = evaluate_policy(
-            model, env, EVAL_EPISODES, deterministic=deterministic, return_episode_rewards=True, warn=False, callback=record
-        )
-    finally:
-        env.close()
-    assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
+    returns, lengths = zoo_episodes(
+        algo, ENV, folder, EVAL_EPISODES, deterministic=deterministic, seed=seed, setting=setting, n_envs=EVAL_ENVS,
+        callback=record,
+    )  # fmt: skip
     return {
-        "returns": [round(float(r), 2) for r in returns],
+        "returns": returns,
         "lengths": lengths,
         "crashed": "".join(crashed),
         "speed": speeds,
@@ -303,7 +277,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = ["diverged in training"] * len(MEASURES)
             else:
                 measures = entry if mode == "sampled" else entry["deterministic"]
-                cells = [interval_text(measures[name], 2) for name in MEASURES]
+                cells = [interval_cell(measures[name], 2) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [
@@ -315,7 +289,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
     for arm, entry in summary.items():
         if entry["diverged"] < entry["seeds"]:
             cells = [
-                f"{interval_text(cell['collision_rate'], 2)} | {interval_text(cell['speed'], 2)}"
+                f"{interval_cell(cell['collision_rate'], 2)} | {interval_cell(cell['speed'], 2)}"
                 for cell in entry["density_sweep"].values()
             ]
             lines.append(f"| {arm} | " + " | ".join(cells) + " |")
@@ -331,16 +305,11 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         if "diverged" in record:
             continue
         sampled = record["evaluations"]["sampled"]
+        run = HighwayRun(**record["spec"])
+        algo = run.algo if run.algo == "dqn" or run.critic == "linex" else f"{run.algo} ({run.critic})"  # as the arm
+        crashed = [code == "C" for code in sampled["crashed"]]
         measures = episode_measures(sampled)
-        report = {
-            "returns": sampled["returns"],
-            "mean": measures["mean"],
-            "cvar": {f"{CVAR_ALPHA:g}": measures["cvar"]},
-            "info_flags": [code == "C" for code in sampled["crashed"]],
-        }
-        spec = record["spec"]
-        run = {"model": HighwayRun(**spec).name, "algo": spec["algo"], "beta": spec["beta"], "perturbation": {}}
-        results.append({**run, "report": report})
+        results.append(frontier_result(run.name, algo, run.beta, sampled["returns"], measures, CVAR_ALPHA, crashed))
     return results
 
 

@@ -23,8 +23,7 @@ Writes ``summary.json`` (per arm: ``seeds``, ``crash_rate``, ``landing_rate``, `
 """
 
 import argparse
-import subprocess
-import time
+import functools
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -33,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
-from sb3_rsreinforce.experiments.statistics import iqm_with_interval
-from sb3_rsreinforce.experiments.zoo_runs import zoo_train
+from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
+from sb3_rsreinforce.experiments.zoo_runs import frontier_result, zoo_episodes, zoo_run_record, zoo_train
 
 HELP = "benchmark 3: crash, landing and hover rates on windy LunarLander, PPO/DQN against RSPPO/RSDQN"
 OUT = "runs/lunar_wind"
@@ -108,34 +107,19 @@ class LunarRun:
             steps = self.timesteps
         params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"]) + list(RSDQN_CRITICS[self.critic])
         folder = out / "zoo" / self.name
-        start = time.perf_counter()
-        try:
-            zoo_train(self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
-        except subprocess.CalledProcessError as error:
-            message = diverged(error.stderr)
-            if message is None:
-                raise
-            return {  # an outcome of the arm, not a failure of the sweep: a rerun would diverge the same way
-                "spec": asdict(self),
-                "timesteps": steps,
-                "train_seconds": round(time.perf_counter() - start, 1),
-                "diverged": {"error": message, "steps_before": steps_before(error.stderr)},
+
+        def evaluations() -> dict[str, Any]:
+            found = {
+                "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
+                "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
             }
-        trained = time.perf_counter()
-        evaluations = {
-            "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
-            "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
-        }
-        for wind in WIND_SWEEP:
-            if wind != TRAINING_WIND:
-                evaluations[f"wind{wind:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, wind)
-        return {
-            "spec": asdict(self),
-            "timesteps": steps,
-            "train_seconds": round(trained - start, 1),
-            "eval_seconds": round(time.perf_counter() - trained, 1),
-            "evaluations": evaluations,
-        }
+            for wind in WIND_SWEEP:
+                if wind != TRAINING_WIND:
+                    found[f"wind{wind:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, wind)
+            return found
+
+        train = functools.partial(zoo_train, self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
+        return zoo_run_record(asdict(self), steps, train, evaluations)
 
     def is_complete(self, record: dict[str, Any]) -> bool:
         if "diverged" in record:
@@ -147,26 +131,6 @@ class LunarRun:
 
 RUN = LunarRun
 
-DIVERGED = "rsreinforce-zoo train: error: ExponentialWeightError: "
-"""How a member's training ends when its exponential weights overflow (the guard's error, one line on stderr)."""
-
-
-def diverged(stderr: str | None) -> str | None:
-    """:return: the guard's message, if the training stopped on it (a line of ``stderr``); else None"""
-    lines = [line for line in (stderr or "").splitlines() if line.startswith(DIVERGED)]
-    return lines[-1].removeprefix(DIVERGED) if lines else None
-
-
-def steps_before(stderr: str | None) -> int:
-    """
-    The steps of the finished episodes of a training that failed: ``rsreinforce-zoo train`` removes its experiment
-    folder (no model was saved) and says how many steps its Monitor files had recorded. 0 where it says nothing.
-    """
-    from sb3_rsreinforce.zoo import REMOVED
-
-    found = REMOVED.findall(stderr or "")
-    return int(found[-1]) if found else 0
-
 
 def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power: float | None = None) -> dict[str, Any]:
     """
@@ -175,29 +139,18 @@ def evaluate(algo: str, folder: Path, deterministic: bool, seed: int, wind_power
 
     :return: the returns (2 decimals), lengths, and outcomes as one letter per episode (``OUTCOME_CODES``)
     """
-    from stable_baselines3.common.evaluation import evaluate_policy
-
-    from sb3_rsreinforce.risk_eval import load
-    from sb3_rsreinforce.zoo import register
-
-    register()
     setting = {} if wind_power is None else {"wind_power": wind_power}
-    model, env = load(algo, ENV, str(folder), 0, setting, seed=seed, n_envs=EVAL_ENVS)
     outcomes: list[str] = []
 
     def record(local: dict[str, Any], _: dict[str, Any]) -> None:
         if local["done"] and "episode" in local["info"]:  # evaluate_policy counts the episode at Monitor's info
             outcomes.append(OUTCOME_CODES[local["info"]["outcome"]])
 
-    env.seed(seed)
-    try:
-        returns, lengths = evaluate_policy(
-            model, env, EVAL_EPISODES, deterministic=deterministic, return_episode_rewards=True, warn=False, callback=record
-        )
-    finally:
-        env.close()
-    assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
-    return {"returns": [round(float(r), 2) for r in returns], "lengths": lengths, "outcomes": "".join(outcomes)}
+    returns, lengths = zoo_episodes(
+        algo, ENV, folder, EVAL_EPISODES, deterministic=deterministic, seed=seed, setting=setting, n_envs=EVAL_ENVS,
+        callback=record,
+    )  # fmt: skip
+    return {"returns": returns, "lengths": lengths, "outcomes": "".join(outcomes)}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -300,10 +253,6 @@ def evaluated(entry: dict[str, Any]) -> bool:
     return entry["diverged"] < entry["seeds"]
 
 
-def interval_text(value: dict[str, float], digits: int) -> str:
-    return f"{value['iqm']:.{digits}f} [{value['ci_low']:.{digits}f}, {value['ci_high']:.{digits}f}]"
-
-
 def table(summary: dict[str, Any], partial: bool) -> str:
     """The Markdown summary: the sampled and deterministic measures per arm, then the wind sweep's crash rates."""
     lines = []
@@ -323,7 +272,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = ["diverged in training"] * len(MEASURES)
             else:
                 measures = entry if mode == "sampled" else entry["deterministic"]
-                cells = [interval_text(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
+                cells = [interval_cell(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
     winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
@@ -336,7 +285,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
         ]
         for arm, entry in summary.items():
             if evaluated(entry):
-                lines.append(f"| {arm} | " + " | ".join(interval_text(value, 2) for value in entry[key].values()) + " |")
+                lines.append(f"| {arm} | " + " | ".join(interval_cell(value, 2) for value in entry[key].values()) + " |")
         lines.append("")
     lines.pop()
     diverged = {arm: entry for arm, entry in summary.items() if entry["diverged"]}
@@ -361,16 +310,11 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         if "diverged" in record:
             continue
         sampled = record["evaluations"]["sampled"]
-        measures = episode_measures(sampled)
-        report = {
-            "returns": sampled["returns"],
-            "mean": measures["mean"],
-            "cvar": {f"{CVAR_ALPHA:g}": measures["cvar"]},
-            "info_flags": [code == "C" for code in sampled["outcomes"]],
-        }
         run = LunarRun(**record["spec"])
         algo = run.algo if run.critic == "linex" else f"{run.algo} ({run.critic})"  # a point of its own, so named
-        results.append({"model": run.name, "algo": algo, "beta": run.beta, "perturbation": {}, "report": report})
+        crashed = [code == "C" for code in sampled["outcomes"]]
+        measures = episode_measures(sampled)
+        results.append(frontier_result(run.name, algo, run.beta, sampled["returns"], measures, CVAR_ALPHA, crashed))
     return results
 
 
