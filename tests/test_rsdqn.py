@@ -302,6 +302,7 @@ def test_the_preconditioned_step_is_the_hand_built_one(over):
     shifted = zd - mean.detach() - excess
     tail = th.exp(shifted) if over is None else th.exp(shifted.clamp(max=over)) * (1 + shifted - shifted.clamp(max=over))
     fit = ((zd - mean) ** 2 + tail + excess).mean()
+    assert model.logger.name_to_value["train/log_partition_loss"] == pytest.approx(fit.item(), rel=1e-5)  # logged too
     q_optimizer.zero_grad(), e_optimizer.zero_grad()
     (linex + proximal + fit).float().backward()
     q_optimizer.step(), e_optimizer.step()
