@@ -299,10 +299,10 @@ def plot_frontier(points: list[dict[str, Any]], alpha: float, failure: str | Non
             label = f"{point['label']} ({point['seeds']} seed{'s' if point['seeds'] > 1 else ''})"
             axis.errorbar([x["iqm"]], [y["iqm"]], xerr=xerr, yerr=yerr, label=label, **style)
     axes[0].set(xlabel="mean return (episode return)", ylabel=f"CVaR_{alpha:g} (mean of the worst {alpha:.0%} of returns)")
-    axes[0].set_title("mean against tail: up and right is better", fontsize=10)
-    if failure is not None:
+    axes[0].set_title("mean against tail\nup and right is better", fontsize=10)
+    if failure is not None:  # two lines each: a long failure name stays over its panel, clear of the legend
         axes[1].set(xlabel="mean return (episode return)", ylabel="failure rate (fraction of episodes)")
-        axes[1].set_title(f"failure: {failure}; down and right is better", fontsize=10)
+        axes[1].set_title(f"failure: {failure}\ndown and right is better", fontsize=10)
         axes[1].tick_params(labelbottom=True)
     for axis in axes:
         axis.grid(alpha=0.3)
