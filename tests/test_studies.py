@@ -22,6 +22,7 @@ from sb3_rsreinforce.experiments.studies import (
     execution,
     execution_options,
     gaussian_choice,
+    highway,
     paper,
     risky_layouts,
     risky_path,
@@ -54,6 +55,7 @@ COMMITTED = [
     (risky_layouts, "risk/risky_layouts", ("summary.md", "summary.json")),
     (risky_layouts, "risk/risky_layouts_rsppo", ("summary.md", "summary.json")),
     (critic_divergence, "rsdqn/critic_divergence", ("summary.md", "summary.json")),
+    (highway, "risk/highway", ("summary.md", "summary.json")),
 ]
 
 
@@ -67,6 +69,7 @@ FIGURES = {
     execution: ("plot",),
     risky_layouts: ("plot",),
     critic_divergence: ("plot",),
+    highway: ("plot_density_sweep",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
