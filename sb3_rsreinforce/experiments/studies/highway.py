@@ -179,7 +179,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Algorithms, RSDQN's betas and critic, seeds and the budget."""
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     parser.add_argument("--rsdqn-betas", nargs="+", type=float, default=list(RSDQN_BETAS))
-    parser.add_argument("--rsdqn-critic", choices=list(RSDQN_CRITICS), default="preconditioned_clipped", help="RSDQN's critic")
+    parser.add_argument("--rsdqn-critic", choices=list(RSDQN_CRITICS), default="preconditioned_capped", help="RSDQN's critic")
     add_seed_arguments(parser, 10)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the entry's)")
 
