@@ -159,6 +159,43 @@ def zoo_run_record(
     }
 
 
+def sweep_evaluations(
+    evaluate: Callable[[bool, int, float | None], dict[str, Any]],
+    seed: int,
+    sweep: Sequence[float],
+    training: float,
+    name: str,
+) -> dict[str, Any]:
+    """
+    A study's evaluations of one final model: ``sampled`` and ``deterministic`` actions at the training setting (test
+    seed ``1000 + seed``), then deterministic actions at every other value of ``sweep`` (``2000 + seed``), each named
+    ``{name}{value:g}``.
+
+    :param evaluate: ``evaluate(deterministic, seed, value)``, ``value`` None at the training setting
+    :param seed: the run's seed
+    :param sweep: the swept values (the training one among them)
+    :param training: the value trained at
+    :param name: the prefix of the sweep's names (``wind``, ``density``)
+    """
+    found = {"sampled": evaluate(False, 1000 + seed, None), "deterministic": evaluate(True, 1000 + seed, None)}
+    for value in sweep:
+        if value != training:
+            found[f"{name}{value:g}"] = evaluate(True, 2000 + seed, value)
+    return found
+
+
+def sweep_complete(record: dict[str, Any], sweep: Sequence[float], training: float, episodes: int, field: str) -> bool:
+    """
+    :return: whether ``record`` is finished: diverged, or with every evaluation of :func:`sweep_evaluations` and each
+        of them ``episodes`` long in its per-episode ``field``
+    """
+    if "diverged" in record:
+        return True
+    evaluations = record.get("evaluations", {})
+    expected = 2 + sum(value != training for value in sweep)
+    return len(evaluations) == expected and all(len(e[field]) == episodes for e in evaluations.values())
+
+
 def zoo_episodes(
     algo: str,
     env: str,

@@ -34,7 +34,14 @@ import numpy as np
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
 from sb3_rsreinforce.experiments.studies.lunar_wind import RSDQN_CRITICS
-from sb3_rsreinforce.experiments.zoo_runs import frontier_result, zoo_episodes, zoo_run_record, zoo_train
+from sb3_rsreinforce.experiments.zoo_runs import (
+    frontier_result,
+    sweep_complete,
+    sweep_evaluations,
+    zoo_episodes,
+    zoo_run_record,
+    zoo_train,
+)
 
 HELP = "benchmark 5: collision rate and speed on highway-env's highway-fast-v0, DQN against RSDQN"
 OUT = "runs/highway"
@@ -85,28 +92,15 @@ class HighwayRun:
             conf_file: str | None = str(dqn_config(out))
         else:
             params, conf_file = [f"beta:{self.beta!r}", *RSDQN_CRITICS[self.critic]], None
-
-        def evaluations() -> dict[str, Any]:
-            found = {
-                "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
-                "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
-            }
-            for density in DENSITY_SWEEP:
-                if density != TRAINING_DENSITY:
-                    found[f"density{density:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, density)
-            return found
-
+        measure = functools.partial(evaluate, self.algo, folder)
+        evaluations = functools.partial(sweep_evaluations, measure, self.seed, DENSITY_SWEEP, TRAINING_DENSITY, "density")
         train = functools.partial(
             zoo_train, self.algo, ENV, self.seed, folder, steps, params, conf_file=conf_file, gym_packages=GYM_PACKAGES
         )
         return zoo_run_record(asdict(self), steps, train, evaluations)
 
     def is_complete(self, record: dict[str, Any]) -> bool:
-        if "diverged" in record:
-            return True
-        expected = 2 + sum(density != TRAINING_DENSITY for density in DENSITY_SWEEP)
-        evaluations = record.get("evaluations", {})
-        return len(evaluations) == expected and all(len(e["crashed"]) == EVAL_EPISODES for e in evaluations.values())
+        return sweep_complete(record, DENSITY_SWEEP, TRAINING_DENSITY, EVAL_EPISODES, "crashed")
 
 
 RUN = HighwayRun

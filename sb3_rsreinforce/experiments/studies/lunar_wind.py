@@ -33,7 +33,14 @@ import numpy as np
 
 from sb3_rsreinforce.experiments.runner import add_seed_arguments, seed_range, write_summary
 from sb3_rsreinforce.experiments.statistics import interval_cell, iqm_with_interval
-from sb3_rsreinforce.experiments.zoo_runs import frontier_result, zoo_episodes, zoo_run_record, zoo_train
+from sb3_rsreinforce.experiments.zoo_runs import (
+    frontier_result,
+    sweep_complete,
+    sweep_evaluations,
+    zoo_episodes,
+    zoo_run_record,
+    zoo_train,
+)
 
 HELP = "benchmark 3: crash, landing and hover rates on windy LunarLander, PPO/DQN against RSPPO/RSDQN"
 OUT = "runs/lunar_wind"
@@ -108,25 +115,14 @@ class LunarRun:
         params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"]) + list(RSDQN_CRITICS[self.critic])
         folder = out / "zoo" / self.name
 
-        def evaluations() -> dict[str, Any]:
-            found = {
-                "sampled": evaluate(self.algo, folder, deterministic=False, seed=1000 + self.seed),
-                "deterministic": evaluate(self.algo, folder, deterministic=True, seed=1000 + self.seed),
-            }
-            for wind in WIND_SWEEP:
-                if wind != TRAINING_WIND:
-                    found[f"wind{wind:g}"] = evaluate(self.algo, folder, True, 2000 + self.seed, wind)
-            return found
+        measure = functools.partial(evaluate, self.algo, folder)
+        evaluations = functools.partial(sweep_evaluations, measure, self.seed, WIND_SWEEP, TRAINING_WIND, "wind")
 
         train = functools.partial(zoo_train, self.algo, ENV, self.seed, folder, steps, params, env_kwargs=ENV_KWARGS)
         return zoo_run_record(asdict(self), steps, train, evaluations)
 
     def is_complete(self, record: dict[str, Any]) -> bool:
-        if "diverged" in record:
-            return True
-        expected = 2 + sum(wind != TRAINING_WIND for wind in WIND_SWEEP)
-        evaluations = record.get("evaluations", {})
-        return len(evaluations) == expected and all(len(e["outcomes"]) == EVAL_EPISODES for e in evaluations.values())
+        return sweep_complete(record, WIND_SWEEP, TRAINING_WIND, EVAL_EPISODES, "outcomes")
 
 
 RUN = LunarRun
