@@ -4,11 +4,12 @@ a subprocess, then the final model loaded with ``rsreinforce-zoo risk-eval``'s l
 included). Needs the ``zoo`` extra.
 """
 
+import contextlib
 import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -90,16 +91,30 @@ def zoo_evaluate(
     :param vec_env: how: ``"dummy"`` (SB3's DummyVecEnv) or ``"gymnasium"`` (the native vector env where there is one)
     """
     from sb3_rsreinforce.common.evaluation import evaluate_risk
+
+    with final_model(algo, env, folder, setting or {}, seed, n_envs, vec_env) as (model, test_env):
+        report = evaluate_risk(model, test_env, episodes, deterministic=deterministic, betas=(), seed=seed)
+    return list(report.returns)
+
+
+@contextlib.contextmanager
+def final_model(
+    algo: str, env: str, folder: Path, setting: dict[str, float], seed: int, n_envs: int, vec_env: str = "dummy"
+) -> Iterator[tuple[Any, Any]]:
+    """
+    The model that :func:`zoo_train` left in ``folder`` (its experiment 0, the last one) and its test env, as
+    ``risk-eval`` builds them (the saved env kwargs, wrapper and VecNormalize statistics, at the physics ``setting``);
+    the env is closed on leaving.
+    """
     from sb3_rsreinforce.risk_eval import load
     from sb3_rsreinforce.zoo import register
 
     register()  # rl_zoo3's ALGOS learns ours (the loader looks the algo up there)
-    model, test_env = load(algo, env, str(folder), 0, setting or {}, seed=seed, n_envs=n_envs, vec_env=vec_env)
+    model, test_env = load(algo, env, str(folder), 0, setting, seed=seed, n_envs=n_envs, vec_env=vec_env)
     try:
-        report = evaluate_risk(model, test_env, episodes, deterministic=deterministic, betas=(), seed=seed)
+        yield model, test_env
     finally:
         test_env.close()
-    return list(report.returns)
 
 
 def diverged(stderr: str | None) -> str | None:
@@ -217,18 +232,11 @@ def zoo_episodes(
     """
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    from sb3_rsreinforce.risk_eval import load
-    from sb3_rsreinforce.zoo import register
-
-    register()
-    model, test_env = load(algo, env, str(folder), 0, setting, seed=seed, n_envs=n_envs)
-    test_env.seed(seed)
-    try:
+    with final_model(algo, env, folder, setting, seed, n_envs) as (model, test_env):
+        test_env.seed(seed)
         returns, lengths = evaluate_policy(
             model, test_env, episodes, deterministic=deterministic, return_episode_rewards=True, warn=False, callback=callback
         )
-    finally:
-        test_env.close()
     assert isinstance(returns, list) and isinstance(lengths, list)  # return_episode_rewards=True
     return [round(float(r), 2) for r in returns], lengths
 
