@@ -142,15 +142,13 @@ def critic_loss(
     if beta == 0:
         return (errors**2).mean()
     u = beta * errors.double()
-    if max_exponent is None:
-        capped = u
-    else:  # exact up to the cap, then the tangent line
-        cap = max_exponent.detach().double() if isinstance(max_exponent, th.Tensor) else th.full_like(u, max_exponent)
-        capped = th.minimum(u, cap)
+    cap = max_exponent.detach().double() if isinstance(max_exponent, th.Tensor) else max_exponent
+    capped = u if cap is None else u.clamp(max=cap)
     held = None if factors is None else factors.detach().double()
     weights = capped if held is None else capped + th.log(held)  # the log of each error's weight in the gradient
     check_exponent(np.array([float(weights.detach().max())]), beta, "critic error")  # one number leaves the device
-    terms = th.expm1(capped) - capped + th.expm1(capped) * (u - capped)  # expm1(u) - u where no cap binds
+    slopes = th.expm1(capped)
+    terms = slopes - capped if cap is None else slopes - capped + slopes * (u - capped)  # the tangent past the cap
     if held is not None:
         terms = held * terms
     loss = 2 * terms.mean() / beta**2
@@ -393,5 +391,6 @@ def log_partition_loss(
     shifted = z - mean.detach() - excess
     capped = shifted if max_exponent is None else shifted.clamp(max=max_exponent)
     check_exponent(np.array([float(capped.detach().max())]), beta, "critic error over its estimate")
-    tail = th.exp(capped) + th.exp(capped) * (shifted - capped)  # exp(shifted) up to the cap, then its tangent
+    weights = th.exp(capped)
+    tail = weights if max_exponent is None else weights + weights * (shifted - capped)  # past the cap, the tangent
     return ((z - mean) ** 2 + tail + excess).mean().float()

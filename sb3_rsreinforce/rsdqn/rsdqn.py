@@ -263,7 +263,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         estimate = self.log_partition_net
         optimizers = [self.policy.optimizer] + ([] if estimate is None else [estimate.optimizer])
         self._update_learning_rate(optimizers)
-        losses, fits, norms = [], [], []
+        losses, norms, fits = [], [], []  # fits: the estimate's own, read once after the loop
         for _ in range(gradient_steps):
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             target_q_values = self.td_targets(replay_data)
@@ -288,7 +288,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
                 loss = loss + self.proximal_weight * ((current_q_values - anchors) ** 2).mean()
             losses.append(loss.item())
             if fit is not None:
-                fits.append(fit.item())
+                fits.append(fit.detach())
             for optimizer in optimizers:
                 optimizer.zero_grad()
             (loss if fit is None else loss + fit).backward()
@@ -303,7 +303,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         self.logger.record("train/loss", np.mean(losses))
         self.logger.record("train/grad_norm", np.mean(norms))
         if fits:  # the estimate's own fit (log_partition_loss), beside the critic's
-            self.logger.record("train/log_partition_loss", np.mean(fits))
+            self.logger.record("train/log_partition_loss", th.stack(fits).mean().item())
         self.logger.record("train/beta", self.beta)
 
     def risk_hparams(self) -> dict[str, Any]:
