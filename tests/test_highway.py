@@ -65,6 +65,7 @@ def test_the_summary_gives_each_arms_collisions_speed_and_returns_as_iqms_over_s
     dqn, rsdqn = document["arms"]["dqn"], document["arms"]["rsdqn_beta-1_preconditioned"]
     assert list(document["arms"]) == ["dqn", "rsdqn_beta-1_preconditioned"] and document["partial"] is True
     assert (dqn["seeds"], rsdqn["seeds"], rsdqn["beta"], rsdqn["critic"]) == (2, 1, -1.0, "preconditioned")
+    assert dqn["critic"] is None  # DQN has no LinEx critic, whatever its spec's default
     assert dqn["collision_rate"]["iqm"] == pytest.approx(0.3) and dqn["speed"]["iqm"] == pytest.approx(27.0)
     assert dqn["high_speed"]["iqm"] == pytest.approx(0.7)
     # seed 0: 40 x 5 + 60 x 20 = 1400 over 100; seed 1: 100 + 1600 = 17; CVaR_0.1 of both: 5

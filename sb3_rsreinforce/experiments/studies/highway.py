@@ -218,7 +218,8 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for arm, all_rows in arms.items():
         spec = all_rows[0]["spec"]
         rows = [row for row in all_rows if "diverged" not in row]
-        entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "critic": spec["critic"]}
+        critic = spec["critic"] if spec["algo"] == "rsdqn" else None  # DQN has no LinEx critic (its spec keeps the default)
+        entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "critic": critic}
         entry |= {"seeds": len(all_rows), "diverged": len(all_rows) - len(rows)}
         entry["train_hours"] = round(sum(row["train_seconds"] for row in all_rows) / 3600, 2)
         entry["eval_hours"] = round(sum(row.get("eval_seconds", 0.0) for row in all_rows) / 3600, 2)
@@ -322,7 +323,8 @@ def plot_density_sweep(summary: dict[str, Any], path: Path) -> None:
         if entry["algo"] != "dqn":
             color, style = colormaps["viridis"](0.8 - 0.6 * members.index(arm) / max(1, len(members) - 1)), "-"
         evaluated = entry["seeds"] - entry["diverged"]
-        label = f"{arm} ({evaluated} seed{'s' if evaluated > 1 else ''})"
+        name = "dqn" if entry["algo"] == "dqn" else f"rsdqn ({entry['critic']}), beta={entry['beta']:g}"  # as the frontier's
+        label = f"{name} ({evaluated} seed{'s' if evaluated > 1 else ''})"
         for axis, measure in zip(axes, ("collision_rate", "speed"), strict=True):
             cells = [entry["density_sweep"][f"{d:g}"][measure] for d in DENSITY_SWEEP]
             axis.plot(DENSITY_SWEEP, [c["iqm"] for c in cells], style, marker="o", color=color, label=label)
@@ -333,7 +335,7 @@ def plot_density_sweep(summary: dict[str, Any], path: Path) -> None:
         axis.set(xlabel="vehicles_density at evaluation (trained at 1)", ylabel=ylabel, xticks=DENSITY_SWEEP)
         axis.grid(alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="small")  # below: off the data
+    figure.legend(handles, labels, loc="outside lower center", ncol=2, fontsize="small")  # below: off the data
     figure.suptitle(f"{ENV}, deterministic actions: collisions and speed as the traffic thickens")
     figure.savefig(path, dpi=110)
 
