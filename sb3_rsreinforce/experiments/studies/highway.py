@@ -293,6 +293,11 @@ def table(summary: dict[str, Any], partial: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
+def algo_label(algo: str, critic: str | None) -> str:
+    """An arm's algorithm as the figures name it: RSDQN's critic in brackets unless it is the plain LinEx one."""
+    return algo if algo == "dqn" or critic in (None, "linex") else f"{algo} ({critic})"
+
+
 def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The records as ``risk-eval``'s results (sampled actions, training density), collisions as its info flags."""
     results = []
@@ -301,7 +306,7 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             continue
         sampled = record["evaluations"]["sampled"]
         run = HighwayRun(**record["spec"])
-        algo = run.algo if run.algo == "dqn" or run.critic == "linex" else f"{run.algo} ({run.critic})"  # as the arm
+        algo = algo_label(run.algo, run.critic)
         crashed = [code == "C" for code in sampled["crashed"]]
         measures = episode_measures(sampled)
         results.append(frontier_result(run.name, algo, run.beta, sampled["returns"], measures, CVAR_ALPHA, crashed))
@@ -323,8 +328,8 @@ def plot_density_sweep(summary: dict[str, Any], path: Path) -> None:
         if entry["algo"] != "dqn":
             color, style = colormaps["viridis"](0.8 - 0.6 * members.index(arm) / max(1, len(members) - 1)), "-"
         evaluated = entry["seeds"] - entry["diverged"]
-        name = "dqn" if entry["algo"] == "dqn" else f"rsdqn ({entry['critic']}), beta={entry['beta']:g}"  # as the frontier's
-        label = f"{name} ({evaluated} seed{'s' if evaluated > 1 else ''})"
+        name = algo_label(entry["algo"], entry["critic"]) + ("" if entry["beta"] is None else f", beta={entry['beta']:g}")
+        label = f"{name} ({evaluated} seed{'s' if evaluated > 1 else ''})"  # as the frontier names it
         for axis, measure in zip(axes, ("collision_rate", "speed"), strict=True):
             cells = [entry["density_sweep"][f"{d:g}"][measure] for d in DENSITY_SWEEP]
             axis.plot(DENSITY_SWEEP, [c["iqm"] for c in cells], style, marker="o", color=color, label=label)
