@@ -1,5 +1,5 @@
 SHELL := /bin/bash
-.PHONY: pytest fast install-tests type lint format doc doc-screenshots sb3-tests ci
+.PHONY: pytest fast install-tests postgres-tests type lint format doc doc-screenshots sb3-tests ci
 
 pytest:
 	python -m pytest
@@ -10,6 +10,10 @@ fast:
 # the wheel in fresh virtual environments (CI's own step, outside the full run's budget)
 install-tests:
 	python -m pytest -m install
+
+# a PostgreSQL server of the tests' own (Debian's postgresql package; CI's own step, outside the full run's budget)
+postgres-tests:
+	python -m pytest -m postgres
 
 type:
 	mypy

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 import ray
 
-from sb3_rsreinforce.experiments import cli
+from sb3_rsreinforce.experiments import backends, cli
+from sb3_rsreinforce.experiments.backends import FAULT_VARIABLE
 from sb3_rsreinforce.experiments.studies import paper
-from sb3_rsreinforce.experiments.backends import FAULT_VARIABLE, MAX_RETRIES
 
 TINY = ["reproduce", "--env", "CartPole", "--seeds", "2", "--episodes", "30", "--arms", "rs", "reinforce", "--workers", "2"]
 VICTIM = "rs__beta-0.01__step__seed1"
@@ -91,11 +91,14 @@ def test_a_worker_killed_on_its_first_try_is_retried(local_run, ray_instance, tm
 @pytest.mark.slow
 def test_a_run_whose_worker_always_dies_fails_the_sweep_by_name(local_run, ray_instance, tmp_path, monkeypatch):
     monkeypatch.setenv(FAULT_VARIABLE, VICTIM)
+    # One retry, not the default's MAX_RETRIES: each try starts a fresh worker process (torch and SB3 imported anew),
+    # and the count is read when the sweep starts, so the message must name it.
+    monkeypatch.setattr(backends, "MAX_RETRIES", 1)
     with pytest.raises(SystemExit) as info:
         cli.main([*TINY, "--backend", "ray", "--out", str(tmp_path)])
     message = str(info.value.code)
     assert "1 of 4 runs failed" in message
-    assert f"{VICTIM}: WorkerCrashedError: " in message and f"(tried {MAX_RETRIES + 1} times)" in message
+    assert f"{VICTIM}: WorkerCrashedError: " in message and "(tried 2 times)" in message
     expected = records(local_run)
     del expected[f"{VICTIM}.json"]
     assert records(tmp_path) == expected  # every other run written, and clean

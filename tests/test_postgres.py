@@ -3,6 +3,10 @@ Tuning across machines: three rsreinforce-zoo workers, started together on an em
 on a real PostgreSQL server, which the tests start (Debian's postgresql package: initdb and pg_ctl on 127.0.0.1, a free
 port, a temporary folder) and stop. A worker with a wrong password, or pointed at a port where no server listens, says
 so in one line.
+
+The tests that start the server carry the ``postgres`` marker: they need Debian's postgresql package, which the
+README's set-up does not install, so the default run leaves them out and ``.ci/run`` (which installs it) runs them in a
+step of their own (``python -m pytest -m postgres``). The race-retry tests below need no server and run by default.
 """
 
 import glob
@@ -72,7 +76,7 @@ def empty_database(url: str, name: str) -> str:
     return url.rsplit("/", 1)[0] + f"/{name}"
 
 
-@pytest.mark.slow
+@pytest.mark.postgres
 def test_three_workers_started_together_on_an_empty_database_complete_every_trial(postgres, tmp_path):
     # No `optuna create-study` first: the three race to create Optuna's tables and the study, as a SLURM array's do.
     storage = empty_database(postgres, "race")
@@ -98,7 +102,7 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     assert "beta" in zoo.convert_rsreinforce_params(study.best_trial.params)  # our sampler's parameters
 
 
-@pytest.mark.slow
+@pytest.mark.postgres
 @pytest.mark.parametrize(
     ("change", "reason"),
     [
