@@ -76,6 +76,7 @@ def empty_database(url: str, name: str) -> str:
     return url.rsplit("/", 1)[0] + f"/{name}"
 
 
+@pytest.mark.slow
 @pytest.mark.postgres
 def test_three_workers_started_together_on_an_empty_database_complete_every_trial(postgres, tmp_path):
     # No `optuna create-study` first: the three race to create Optuna's tables and the study, as a SLURM array's do.
@@ -102,6 +103,7 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     assert "beta" in zoo.convert_rsreinforce_params(study.best_trial.params)  # our sampler's parameters
 
 
+@pytest.mark.slow
 @pytest.mark.postgres
 @pytest.mark.parametrize(
     ("change", "reason"),
