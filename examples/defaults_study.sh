@@ -3,5 +3,5 @@
 # weights on SB3's identity envs (10x SB3's budgets) and on CartPole-v1 / Acrobot-v1 at the zoo budgets, seeds 3-7.
 # Every run's record is kept in docs/results/defaults/runs/ (a rerun resumes); summary.md is the printed table.
 set -euo pipefail
-python -m sb3_rsreinforce.experiments defaults --settings identity identity_box cartpole acrobot --seeds 5 --first-seed 3 --workers 2 \
+python -m rsreinforce_experiments defaults --settings identity identity_box cartpole acrobot --seeds 5 --first-seed 3 --workers 2 \
     --out docs/results/defaults  # about 40 minutes on 2 cores, most of it Acrobot

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Benchmark 5 of docs/guide/risk_benchmarks.md: collisions against speed on highway-env's highway-fast-v0, on 2 cores
-# (pip install "sb3-rsreinforce[zoo,experiments,highway]"). Each run's record is kept under
+# (in a clone: pip install "./experiments[highway]"). Each run's record is kept under
 # docs/results/risk/highway/runs/ (committed), so rerunning resumes where it stopped and then rewrites the summary.
 set -euo pipefail
 out=docs/results/risk/highway
@@ -13,7 +13,7 @@ rsreinforce-zoo choose-beta --algo rsdqn --env highway-fast-v0 --gym-packages hi
 #    critic (precondition:True precondition_clip:1.0 max_exponent_over_estimate:11.0 proximal_weight:1.0), 10 seeds
 #    each, 2e4 steps. Each model: 100 episodes with sampled and with deterministic actions, and 100 deterministic ones
 #    at vehicles_density 1.5 and 2 (trained at 1).
-python -m sb3_rsreinforce.experiments highway --seeds 10 --workers 2 --rsdqn-betas -0.11 -0.33 -1.1 --out "$out"
+python -m rsreinforce_experiments highway --seeds 10 --workers 2 --rsdqn-betas -0.11 -0.33 -1.1 --out "$out"
 
 # 3. The same frontier from risk-eval, on the models the study kept (its zoo folders, not committed), with the
 #    traffic thickened and collisions as failures.

@@ -16,7 +16,7 @@ rsreinforce-zoo choose-beta --algo rsdqn --env LunarLander-v3 --env-kwargs enabl
 #    first remedy, -params precondition:True proximal_weight:1.0; preconditioned_clipped, the same with
 #    precondition_clip:1.0). Each model: 100 episodes with sampled and with deterministic actions, and 100
 #    deterministic ones at wind_power 0, 5, 10, 20.
-python -m sb3_rsreinforce.experiments lunar-wind --seeds 10 --workers 2 \
+python -m rsreinforce_experiments lunar-wind --seeds 10 --workers 2 \
     --rsppo-betas -0.0029 -0.0088 -0.029 --rsdqn-betas -0.0081 -0.024 -0.081 --out "$out"
 
 # 3. The same frontier from risk-eval, on the models the study kept (its zoo folders, not committed): for example
@@ -27,5 +27,5 @@ rsreinforce-zoo risk-eval --env LunarLander-v3 --algo ppo ppo rsppo rsppo \
 
 # 4. Why RSDQN's critic diverges at t = 1 (issue 32): RSDQN probed on the replay buffer every 250 steps until the
 #    guard stops it, with the shipped entry and with each of twelve candidate remedies, 3 seeds each, 20k steps.
-python -m sb3_rsreinforce.experiments critic-divergence --seeds 3 \
+python -m rsreinforce_experiments critic-divergence --seeds 3 \
     --workers 2 --out docs/results/rsdqn/critic_divergence

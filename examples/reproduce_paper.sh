@@ -3,7 +3,7 @@
 # Rerunning the same commands resumes: finished runs are skipped.
 set -euo pipefail
 out=${1:-runs/paper}
-run() { python -m sb3_rsreinforce.experiments reproduce --env CartPole Acrobot --episodes 2000 --workers 2 --out "$out" "$@"; }
+run() { python -m rsreinforce_experiments reproduce --env CartPole Acrobot --episodes 2000 --workers 2 --out "$out" "$@"; }
 
 # The four arms, 20 seeds each, on CartPole (capped at 200 steps) and Acrobot; both loss normalisations (the mean
 # over the batch's steps, and the authors' per-episode mean) for the rs and reinforce arms.

@@ -4,7 +4,7 @@
 # where it stopped (also in a fresh clone) and then rewrites that benchmark's summary.md, summary.json and figures.
 set -euo pipefail
 out=docs/results/risk
-run() { python -m sb3_rsreinforce.experiments "$@" --workers 2; }
+run() { python -m rsreinforce_experiments "$@" --workers 2; }
 
 # 2a. The risky path against the exact DP: 3 weight arms x 7 betas x 10 seeds (about 25 minutes).
 run risky-path --seeds 10 --out "$out/risky_path"

@@ -257,7 +257,7 @@ def frontier_points(
     The frontier on the nominal env: per algorithm and beta (its models are its seeds), in the order they came, the
     IQM over seeds of the mean return, of CVaR_alpha and of the failure rate, each with its 95% bootstrap interval.
     """
-    from sb3_rsreinforce.experiments.statistics import iqm_with_interval
+    from sb3_rsreinforce.common.statistics import iqm_with_interval
 
     groups: dict[tuple[str, float | None], list[dict[str, Any]]] = {}
     for row in results:

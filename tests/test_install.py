@@ -22,12 +22,10 @@ from sb3_rsreinforce.common import extras
 
 ROOT = Path(__file__).resolve().parent.parent
 # Never imported by `import sb3_rsreinforce`: plotting, statistics, the zoo and the research side.
-HEAVY = ("matplotlib", "scipy", "pandas", "yaml", "optuna", "rl_zoo3", "sb3_rsreinforce.experiments")
+HEAVY = ("matplotlib", "scipy", "pandas", "yaml", "optuna", "rl_zoo3", "rsreinforce_experiments")
 HEAVY += ("sb3_rsreinforce.plot", "sb3_rsreinforce.zoo", "sb3_rsreinforce.risk_eval")
 SHIPPED = {"sb3_rsreinforce/py.typed", "sb3_rsreinforce/zoo_configs/rsreinforce.yml"}
 SHIPPED |= {f"sb3_rsreinforce/zoo_configs/{algo}.yml" for algo in ("rsppo", "rsdqn", "rssac", "rstd3", "rsddpg")}
-ARMS = ("rs", "reinforce", "reinforce_value", "reinforce_const")
-SHIPPED |= {f"sb3_rsreinforce/zoo_configs/paper/{arm}.yml" for arm in ARMS}
 IMPORTED_MODULES = "import json, sys, sb3_rsreinforce; print(json.dumps(sorted(sys.modules)))"
 
 
@@ -46,7 +44,6 @@ def test_import_loads_neither_plotting_nor_statistics_nor_the_research_side():
     ("module", "extra", "argv"),
     [
         ("sb3_rsreinforce.plot", "plot", ["."]),
-        ("sb3_rsreinforce.experiments.cli", "experiments", ["reproduce", "--seeds", "1", "--out", "out"]),
         ("sb3_rsreinforce.zoo", "zoo", ["train", "--env", "CartPole-v1"]),
     ],
 )
@@ -57,8 +54,8 @@ def test_a_missing_extra_is_one_line_naming_it(module, extra, argv, monkeypatch,
     with pytest.raises(SystemExit) as info:
         importlib.import_module(module).main(argv)
     message = info.value.code if isinstance(info.value.code, str) else capsys.readouterr().err
-    assert f'pip install "sb3-rsreinforce[{extra}]"' in message and len(message.strip().splitlines()) == 1
-    assert not (tmp_path / "out").exists()  # nothing was started
+    assert f'pip install ".[{extra}]" in a clone, or pip install "sb3-rsreinforce[{extra}] @ git+https://' in message
+    assert len(message.strip().splitlines()) == 1 and not (tmp_path / "out").exists()  # nothing was started
 
 
 def build(out: Path) -> Path:
@@ -91,10 +88,13 @@ def run_in(venv: Path, *command: str, cwd: Path) -> subprocess.CompletedProcess:
 def test_wheel_and_sdist_ship_the_yamls_and_py_typed(fresh_install):
     _, dist = fresh_install
     wheel = set(zipfile.ZipFile(next(dist.glob("*.whl"))).namelist())
-    assert SHIPPED <= wheel and not any(name.startswith("tests/") for name in wheel)
+    assert SHIPPED <= wheel and not any(
+        name.startswith(("tests/", "experiments/", "rsreinforce_experiments/")) for name in wheel
+    )
+    assert not any("studies" in name or "runner" in name or "backends" in name for name in wheel)  # the lab stays out
     with tarfile.open(next(dist.glob("*.tar.gz"))) as sdist:
         names = {name.split("/", 1)[1] for name in sdist.getnames() if "/" in name}
-    assert {"LICENSE", "sb3_rsreinforce/py.typed", "zoo_configs/rsreinforce.yml", "zoo_configs/paper/rs.yml"} <= names
+    assert {"LICENSE", "sb3_rsreinforce/py.typed", "zoo_configs/rsreinforce.yml"} <= names
 
 
 @pytest.mark.slow
@@ -116,15 +116,13 @@ def test_fresh_install_names_the_missing_extras(fresh_install, tmp_path):
     venv, _ = fresh_install
     commands = {
         "plot": ["python", "-m", "sb3_rsreinforce.plot", str(tmp_path)],
-        "experiments": ["python", "-m", "sb3_rsreinforce.experiments", "reproduce", "--seeds", "1", "--out", "out"],
         "zoo": ["rsreinforce-zoo", "train", "--env", "CartPole-v1"],
     }
     for extra, command in commands.items():
         result = run_in(venv, *command, cwd=tmp_path)
         assert result.returncode != 0 and "Traceback" not in result.stderr, (extra, result.stderr[-2000:])
         lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and f'pip install "sb3-rsreinforce[{extra}]"' in lines[0], (extra, result.stderr)
-    assert not (tmp_path / "out").exists()  # the reproduction refused before its first run
+        assert len(lines) == 1 and f'pip install "sb3-rsreinforce[{extra}] @ git+' in lines[0], (extra, result.stderr)
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
 from sb3_rsreinforce.common.checks import check_baseline
 
 ROOT = Path(__file__).resolve().parent.parent
-CONFIGS = sorted([ROOT / "zoo_configs" / "rsreinforce.yml", *(ROOT / "zoo_configs" / "paper").glob("*.yml")])
+CONFIGS = [ROOT / "zoo_configs" / "rsreinforce.yml"]
 
 
 def zoo_command() -> list[str]:
@@ -303,7 +303,6 @@ def test_shipped_configs_cover_the_promised_envs():
     # The path found is the repository's file here (an editable install) and the package data in an installed
     # wheel (tests/test_install.py): the same bytes either way.
     assert zoo.config_path().read_bytes() == (ROOT / "zoo_configs" / "rsreinforce.yml").read_bytes()
-    assert zoo.config_path("paper/rs.yml").read_bytes() == (ROOT / "zoo_configs" / "paper" / "rs.yml").read_bytes()
     with pytest.raises(FileNotFoundError, match=r"no shipped zoo config named 'nope\.yml'"):
         zoo.config_path("nope.yml")
 
@@ -377,15 +376,14 @@ def test_a_failed_train_removes_its_experiment_folder_and_the_latest_experiment_
 
 
 def test_a_training_stopped_by_the_guard_is_one_line_and_exit_code_1(tmp_path, capsys):
-    from sb3_rsreinforce.experiments import zoo_runs
-
     args = ["train", "--algo", "rsreinforce", "-f", str(tmp_path), "--eval-freq", "-1", "-n", "2000", "--seed", "0"]
     with pytest.raises(SystemExit) as info:  # beta * R of about 1000 at beta 50: out of float32's range
         zoo.main([*args, "-params", "beta:50.0", "n_episodes:2"])
     err = capsys.readouterr().err
     assert info.value.code == 1 and "Traceback" not in err
-    assert zoo_runs.diverged(err) is not None and "overflow (beta=50.0" in zoo_runs.diverged(err)
-    assert zoo_runs.steps_before(err) > 0 and not list((tmp_path / "rsreinforce").iterdir())
+    guard = [line for line in err.splitlines() if line.startswith("rsreinforce-zoo train: error: ExponentialWeightError: ")]
+    assert len(guard) == 1 and "overflow (beta=50.0" in guard[0]
+    assert int(zoo.REMOVED.findall(err)[-1]) > 0 and not list((tmp_path / "rsreinforce").iterdir())
 
 
 def test_risk_eval_names_a_misspelled_env_and_the_closest_registered_one(tmp_path, capsys):

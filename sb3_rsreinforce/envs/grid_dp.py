@@ -1,6 +1,6 @@
 """
 Exact dynamic programming of the exponential criterion on SlipperyGridEnv: the oracle of the risky-path benchmark
-(``python -m sb3_rsreinforce.experiments risky-path``), checked against brute force in tests/test_grid_dp.py.
+(``python -m rsreinforce_experiments risky-path``), checked against brute force in tests/test_grid_dp.py.
 
 For gamma = 1 the criterion has an exact Bellman recursion in certainty-equivalent units,
 ``V(s) = max_a (1/beta) log E[exp(beta (r + V(s')))]`` (the expectation at ``beta == 0``), right for both signs of

@@ -1,0 +1,3 @@
+from rsreinforce_experiments.cli import main
+
+main()

@@ -1,3 +1,0 @@
-from sb3_rsreinforce.experiments.cli import main
-
-main()
