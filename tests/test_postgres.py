@@ -100,7 +100,7 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     finished = sorted(t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
     assert [len(numbers) for numbers in ran] == [1, 1, 1]  # every worker ran its one
     assert sorted(ran[0] + ran[1] + ran[2]) == finished == [0, 1, 2]  # in one study, numbered by the server
-    assert "beta" in zoo.convert_rsreinforce_params(study.best_trial.params)  # our sampler's parameters
+    assert "beta" in zoo.CONVERTERS["rsreinforce"](study.best_trial.params)  # our sampler's parameters
 
 
 @pytest.mark.slow
@@ -154,8 +154,8 @@ def test_a_worker_that_loses_every_try_says_so_in_one_line_without_the_password(
     monkeypatch.setattr(optuna.storages, "RDBStorage", RacingStorage)
     monkeypatch.setattr(RacingStorage, "tries", 0)
     monkeypatch.setattr(RacingStorage, "losses", 10**6)
-    monkeypatch.setattr(zoo, "STORAGE_ATTEMPTS", 2)
-    monkeypatch.setattr(zoo.time, "sleep", lambda seconds: None)
+    monkeypatch.setattr(zoo.storage, "STORAGE_ATTEMPTS", 2)
+    monkeypatch.setattr(zoo.storage.time, "sleep", lambda seconds: None)
     url = f"postgresql://{USER}:{PASSWORD}@127.0.0.1:1/db"
     with pytest.raises(SystemExit) as info:
         zoo.main(["train", "--env", "CartPole-v1", *OPTIMIZE, "--storage", url, "-f", str(tmp_path)])

@@ -144,7 +144,7 @@ def test_two_workers_share_one_journal_file_study(tmp_path):
         zoo.main(["train", "--env", "CartPole-v1", "-n", "500", "-f", str(tmp_path / "best"), "--storage", str(storage),
                   "--study-name", "s", "--trial-id", "1"])  # fmt: skip
     model = RSReinforce.load(next((tmp_path / "best" / "rsreinforce").glob("CartPole-v1_*/CartPole-v1.zip")))
-    assert model.beta == zoo.convert_rsreinforce_params(trial.params)["beta"]
+    assert model.beta == zoo.CONVERTERS["rsreinforce"](trial.params)["beta"]
 
 
 def test_sampler_and_converter():
@@ -160,7 +160,7 @@ def test_sampler_and_converter():
             "baseline": "value",
         }
     )
-    params = zoo.sample_rsreinforce_params(trial, n_actions=2, n_envs=4, additional_args={})
+    params = zoo.SAMPLERS["rsreinforce"](trial, n_actions=2, n_envs=4, additional_args={})
     assert params["beta"] == -0.05 and params["n_episodes"] == 20 and params["baseline"] == "value"
     assert params["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
     RSReinforce("MlpPolicy", "CartPole-v1", **params)  # valid arguments
@@ -172,9 +172,9 @@ def test_rsppo_sampler_and_converter():
     trial = optuna.trial.FixedTrial(
         {"beta_sign": "positive", "abs_beta": 0.02, **ppo, "net_arch": "tiny", "activation_fn": "tanh"}
     )
-    params = zoo.sample_rsppo_params(trial, n_actions=2, n_envs=4, additional_args={})
+    params = zoo.SAMPLERS["rsppo"](trial, n_actions=2, n_envs=4, additional_args={})
     assert params["beta"] == 0.02 and params["n_steps"] == 256 and params["gamma"] == pytest.approx(0.99)
-    assert zoo.convert_rsppo_params(trial.params) == params  # what --trial-id trains
+    assert zoo.CONVERTERS["rsppo"](trial.params) == params  # what --trial-id trains
     RSPPO("MlpPolicy", "CartPole-v1", **params)  # valid arguments
 
 
@@ -200,9 +200,9 @@ def test_rsdqn_sampler_and_converter():
     dqn |= {"exploration_final_eps": 0.05, "exploration_fraction": 0.2, "target_update_interval": 500}
     dqn |= {"train_freq": 4, "subsample_steps": 2, "net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **dqn})
-    params = zoo.sample_rsdqn_params(trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.SAMPLERS["rsdqn"](trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.99) and params["target_update_interval"] == 500
-    assert zoo.convert_off_policy_params(trial.params) == params  # what --trial-id trains
+    assert zoo.CONVERTERS["rsdqn"](trial.params) == params  # what --trial-id trains
     RSDQN("MlpPolicy", "CartPole-v1", **params)  # valid arguments
 
 
@@ -210,9 +210,9 @@ def test_rssac_sampler_and_converter():
     sac = {"one_minus_gamma": 0.01, "learning_rate": 1e-3, "batch_size_pow": 7, "train_freq": 8, "tau": 0.01}
     sac |= {"net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.02, **sac})
-    params = zoo.sample_rssac_params(trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.SAMPLERS["rssac"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.02 and params["gamma"] == pytest.approx(0.99) and params["batch_size"] == 128
-    assert zoo.convert_off_policy_params(trial.params) == params  # what --trial-id trains
+    assert zoo.CONVERTERS["rsdqn"](trial.params) == params  # what --trial-id trains
     RSSAC("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
 
 
@@ -222,10 +222,10 @@ def test_rstd3_sampler_and_converter():
     td3 = {"one_minus_gamma": 0.02, "learning_rate": 1e-3, "batch_size_pow": 6, "train_freq": 4, "tau": 0.01}
     td3 |= {"noise_type": "normal", "noise_std": 0.2, "net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **td3})
-    params = zoo.sample_rstd3_params(trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.SAMPLERS["rstd3"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.98) and params["batch_size"] == 64
     assert isinstance(params["action_noise"], NormalActionNoise) and params["gradient_steps"] == 4
-    converted = zoo.convert_off_policy_params(trial.params)  # what --trial-id trains: rl_zoo3 builds the noise from these
+    converted = zoo.CONVERTERS["rsdqn"](trial.params)  # what --trial-id trains: rl_zoo3 builds the noise from these
     assert (converted.pop("noise_type"), converted.pop("noise_std")) == ("normal", 0.2)
     assert converted == {key: value for key, value in params.items() if key != "action_noise"}
     RSTD3("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
@@ -360,13 +360,52 @@ def test_bad_command_lines_give_one_line_and_exit_code_2(case, tmp_path, capsys)
     assert not (tmp_path / "rsppo").exists() or not list((tmp_path / "rsppo").iterdir())
 
 
+USAGE_ERRORS = {
+    "not-a-number": ("train", ["-n", "abc"], "argument -n/--n-timesteps: invalid int value: 'abc'"),
+    "misspelt-algo": ("train", ["--algo", "rsppoo"], "argument --algo: invalid choice: 'rsppoo'; did you mean rsppo?"),
+    "unknown-flag": ("train", ["--no-such-flag"], "unrecognized arguments: --no-such-flag"),
+    "enjoy-bad-algo": ("enjoy", ["--algo", "rsdq"], "invalid choice: 'rsdq'; did you mean rsdqn?"),
+    "choose-beta-bad-risk": ("choose-beta", ["--env", "CartPole-v1", "--risk", "x"], "argument --risk: invalid choice: 'x'"),
+    "risk-eval-no-env": ("risk-eval", ["--nope"], "the following arguments are required: --env"),
+}
+
+
+@pytest.mark.parametrize("case", list(USAGE_ERRORS))
+def test_argparse_errors_of_every_command_are_one_line_and_exit_code_2(case, tmp_path, capsys):
+    command, args, message = USAGE_ERRORS[case]
+    with pytest.raises(SystemExit) as info:
+        zoo.main([command, "-f", str(tmp_path), *args] if command in ("train", "enjoy") else [command, *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and len(err) == 1 and err[0].startswith(f"rsreinforce-zoo {command}: error: "), err
+    assert message in err[0], err[0]
+    assert not (tmp_path / "rsppoo").exists() and not (tmp_path / "rsreinforce").exists()
+
+
+def test_enjoy_without_a_trained_model_says_to_train_first(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["enjoy", "--algo", "rsppo", "--env", "CartPole-v1", "-f", str(tmp_path), "--no-render"])
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert info.value.code == 2 and line.endswith("; train one first: rsreinforce-zoo train --algo rsppo --env ENV -f FOLDER")
+
+
+def test_the_rsreinforce_sampler_can_draw_every_baseline_the_default_among_them():
+    import inspect
+
+    assert inspect.signature(RSReinforce).parameters["baseline"].default in zoo.hyperparams.BASELINES
+    drawn = set()
+    for seed in range(30):
+        trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed)).ask()
+        drawn.add(zoo.SAMPLERS["rsreinforce"](trial, n_actions=2, n_envs=1, additional_args={})["baseline"])
+    assert drawn == {"beta", "none", "value"}
+
+
 def test_a_failed_train_removes_its_experiment_folder_and_the_latest_experiment_is_the_last_model(tmp_path, capsys):
     (tmp_path / "rsppo" / "CartPole-v1_1").mkdir(parents=True)
     (tmp_path / "rsppo" / "CartPole-v1_1" / "CartPole-v1.zip").write_bytes(b"a model")  # an earlier, good experiment
     with pytest.raises(SystemExit) as info:
         zoo.main(["train", "--algo", "rsppo", "-f", str(tmp_path), "--eval-freq", "-1", "-n", "64", "-params", "betta:1"])
     err = capsys.readouterr().err.strip().splitlines()
-    assert info.value.code == 2 and "unexpected keyword argument 'betta'" in err[0]
+    assert info.value.code == 2 and err[0].endswith("unexpected keyword argument 'betta'; did you mean beta?")
     removed = tmp_path / "rsppo" / "CartPole-v1_2"
     assert err[1] == f"rsreinforce-zoo train: removed {removed}: no model was saved (its Monitor files had recorded 0 steps)"
     assert sorted(path.name for path in (tmp_path / "rsppo").iterdir()) == ["CartPole-v1_1"]
@@ -383,7 +422,7 @@ def test_a_training_stopped_by_the_guard_is_one_line_and_exit_code_1(tmp_path, c
     assert info.value.code == 1 and "Traceback" not in err
     guard = [line for line in err.splitlines() if line.startswith("rsreinforce-zoo train: error: ExponentialWeightError: ")]
     assert len(guard) == 1 and "overflow (beta=50.0" in guard[0]
-    assert int(zoo.REMOVED.findall(err)[-1]) > 0 and not list((tmp_path / "rsreinforce").iterdir())
+    assert int(zoo.REMOVED.findall(err)[-1]) > 0 and not (tmp_path / "rsreinforce").exists()  # nor an empty algo folder
 
 
 def test_risk_eval_names_a_misspelled_env_and_the_closest_registered_one(tmp_path, capsys):
@@ -422,6 +461,9 @@ def test_unknown_subcommand_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as info:
         zoo.main(["fly"])
     assert info.value.code == 2 and "unknown command 'fly'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["trian"])
+    assert info.value.code == 2 and capsys.readouterr().err.strip().endswith("unknown command 'trian'; did you mean train?")
 
 
 @pytest.mark.slow

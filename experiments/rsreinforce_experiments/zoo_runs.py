@@ -107,7 +107,7 @@ def final_model(
     the env is closed on leaving.
     """
     from sb3_rsreinforce.risk_eval import load
-    from sb3_rsreinforce.zoo import register
+    from sb3_rsreinforce.zoo.manager import register
 
     register()  # rl_zoo3's ALGOS learns ours (the loader looks the algo up there)
     model, test_env = load(algo, env, str(folder), 0, setting, seed=seed, n_envs=n_envs, vec_env=vec_env)
@@ -128,7 +128,7 @@ def steps_before(stderr: str | None) -> int:
     The steps of the finished episodes of a training that failed: ``rsreinforce-zoo train`` removes its experiment
     folder (no model was saved) and says how many steps its Monitor files had recorded. 0 where it says nothing.
     """
-    from sb3_rsreinforce.zoo import REMOVED
+    from sb3_rsreinforce.zoo.cli import REMOVED
 
     found = REMOVED.findall(stderr or "")
     return int(found[-1]) if found else 0

@@ -1,7 +1,7 @@
 """
 Does ``choose-beta`` propose betas where the benchmarks found them useful? Its pilots, run where the answer is known.
 
-Each run is one pilot of :func:`sb3_rsreinforce.beta_choice.choose_beta` (a member at ``beta = 0`` for a tenth of its
+Each run is one pilot of :func:`sb3_rsreinforce.choose_beta.choose_beta` (a member at ``beta = 0`` for a tenth of its
 budget) with the default targets ``|beta| * scale`` of 0.1, 0.3 and 1:
 
 - on the risky path (benchmark 2a, ``SlipperyGridEnv``), with the settings of its ``rsppo``, ``rsdqn`` and ``raw``
@@ -64,7 +64,7 @@ class PilotRun:
     def train(self, out: Path) -> dict[str, Any]:
         import torch as th
 
-        from sb3_rsreinforce.beta_choice import choose_beta
+        from sb3_rsreinforce.choose_beta import choose_beta
 
         th.set_num_threads(1)
         start = time.perf_counter()
@@ -88,8 +88,8 @@ class PilotRun:
             kwargs = risky_path.PathRun(RISKY_PATH_ARMS[self.algo], 0.0, self.seed).kwargs()
             env = Monitor(SlipperyGridEnv(**risky_path.ENV_KWARGS))
             return algorithm("MlpPolicy", env, seed=self.seed, device="cpu", **kwargs), risky_path.TIMESTEPS // 10
-        from sb3_rsreinforce.beta_choice import build_pilot
-        from sb3_rsreinforce.zoo import CONFIG_FILES, config_path
+        from sb3_rsreinforce.choose_beta import build_pilot
+        from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, config_path
 
         config = str(config_path(CONFIG_FILES[self.algo]))
         return build_pilot(self.algo, self.setting, config, ENV_KWARGS.get(self.setting, {}), None, self.seed)

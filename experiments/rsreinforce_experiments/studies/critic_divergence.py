@@ -213,7 +213,8 @@ def build(beta: float, kwargs: dict[str, Any], seed: int) -> Any:
     """:return: the zoo's RSDQN for windy LunarLander at ``beta`` with ``kwargs`` beyond the shipped entry"""
     import torch as th
 
-    from sb3_rsreinforce.zoo import CONFIG_FILES, config_path, zoo_model
+    from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, config_path
+    from sb3_rsreinforce.zoo.manager import zoo_model
 
     th.set_num_threads(1)
     config = str(config_path(CONFIG_FILES["rsdqn"]))

@@ -110,7 +110,7 @@ def shipped_entry() -> dict[str, Any]:
     """:return: the shipped ``highway-fast-v0`` entry of ``zoo_configs/rsdqn.yml``"""
     import yaml
 
-    from sb3_rsreinforce.zoo import CONFIG_FILES, config_path
+    from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, config_path
 
     return dict(yaml.safe_load(config_path(CONFIG_FILES["rsdqn"]).read_text())[ENV])
 

@@ -67,7 +67,7 @@ class LearningRun:
     def train(self, out: Path) -> dict[str, Any]:
         import yaml
 
-        from sb3_rsreinforce.zoo import config_path
+        from sb3_rsreinforce.zoo.hyperparams import config_path
 
         algo, params = ZOO_ARMS.get(self.algo, (self.algo, ()))
         if self.timesteps is None:

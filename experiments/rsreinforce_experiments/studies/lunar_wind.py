@@ -105,7 +105,7 @@ class LunarRun:
     def train(self, out: Path) -> dict[str, Any]:
         import yaml
 
-        from sb3_rsreinforce.zoo import config_path
+        from sb3_rsreinforce.zoo.hyperparams import config_path
 
         if self.timesteps is None:
             config = yaml.safe_load(config_path(CONFIGS[self.algo]).read_text())

@@ -80,7 +80,7 @@ def entries(algo: str, conf_file: str = "") -> dict[str, Any]:
     """
     import yaml
 
-    from sb3_rsreinforce.zoo import config_path
+    from sb3_rsreinforce.zoo.hyperparams import config_path
 
     return dict(yaml.safe_load((Path(conf_file) if conf_file else config_path(f"{algo}.yml")).read_text()))
 

@@ -8,7 +8,7 @@ import torch as th
 from stable_baselines3 import DQN, PPO, SAC, TD3
 
 from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSReinforce
-from sb3_rsreinforce.beta_choice import RolloutAdvantages, choose_beta, pilot_samples
+from sb3_rsreinforce.choose_beta import RolloutAdvantages, choose_beta, pilot_samples
 from sb3_rsreinforce.common.risk import propose_betas
 
 
@@ -26,9 +26,9 @@ def test_an_on_policy_pilot_measures_the_gae_advantages_of_its_rollouts():
 
 
 def test_the_recorder_keeps_the_last_rollouts_that_make_the_sample_size(monkeypatch):
-    from sb3_rsreinforce import beta_choice
+    import sb3_rsreinforce.choose_beta as module
 
-    monkeypatch.setattr(beta_choice, "PILOT_SAMPLES", 100)
+    monkeypatch.setattr(module, "PILOT_SAMPLES", 100)
     recorder, seen = RolloutAdvantages(), []
     model = PPO("MlpPolicy", "CartPole-v1", n_steps=48, batch_size=48, n_epochs=1, seed=0, device="cpu")
     for _ in range(5):
@@ -174,6 +174,18 @@ def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
 
 
 def test_the_largest_exponent_is_printed_to_two_significant_figures():
-    from sb3_rsreinforce.beta_choice import two_figures
+    from sb3_rsreinforce.choose_beta import two_figures
 
     assert [two_figures(x) for x in (0.927, 2.81, 9.27, 3.0, 10.4, 0.0123)] == ["0.93", "2.8", "9.3", "3.0", "10", "0.012"]
+
+
+def test_help_is_plain_text_and_algo_defaults_to_trains(capsys):
+    pytest.importorskip("rl_zoo3")
+    from sb3_rsreinforce.choose_beta import parse_args
+
+    with pytest.raises(SystemExit) as info:
+        parse_args(["--help"])
+    out = capsys.readouterr().out
+    assert info.value.code == 0 and "rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3" in out
+    assert "``" not in out and ":func:" not in out
+    assert parse_args(["--env", "CartPole-v1"]).algo == "rsreinforce"  # train's default --algo

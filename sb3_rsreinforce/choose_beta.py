@@ -176,8 +176,16 @@ def two_figures(value: float) -> str:
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     from rl_zoo3.utils import StoreDict
 
-    parser = argparse.ArgumentParser(prog="rsreinforce-zoo choose-beta", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--algo", required=True, choices=sorted(QUANTITIES), help="the member to choose beta for")
+    from sb3_rsreinforce.common.text import plain_text
+
+    parser = argparse.ArgumentParser(
+        prog="rsreinforce-zoo choose-beta",
+        description=plain_text(__doc__ or ""),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--algo", default="rsreinforce", choices=sorted(QUANTITIES), help="the member to choose beta for (as train's)"
+    )
     parser.add_argument("--env", required=True, help="the env id (with a shipped zoo entry, or --conf-file's)")
     parser.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, help="as rl_zoo3's train: k:v ...")
     parser.add_argument(
@@ -208,7 +216,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def build_pilot(algo: str, env_id: str, config: str, env_kwargs: dict[str, Any], pilot_steps: int | None, seed: int) -> Any:
     """:return: the zoo's model for ``algo`` on ``env_id`` at ``beta = 0`` (with the entry's other settings), and its budget"""
-    from sb3_rsreinforce.zoo import zoo_model
+    from sb3_rsreinforce.zoo.manager import zoo_model
 
     model, budget = zoo_model(algo, env_id, config, {"beta": 0.0}, env_kwargs, seed)
     return model, pilot_steps if pilot_steps is not None else max(1, budget // 10)
@@ -216,7 +224,7 @@ def build_pilot(algo: str, env_id: str, config: str, env_kwargs: dict[str, Any],
 
 def main(argv: Sequence[str]) -> None:
     """Run the pilot, print the proposals, write the JSON."""
-    from sb3_rsreinforce.zoo import CONFIG_FILES, config_path
+    from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, config_path
 
     args = parse_args(argv)
     config = args.conf_file or str(config_path(CONFIG_FILES[args.algo]))

@@ -1,0 +1,3 @@
+from sb3_rsreinforce.zoo.cli import main
+
+main()
