@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The estimator-defaults study of issue 12, section 3 (docs/guide/defaults.md): raw, centred and value-baseline
+# The estimator-defaults study (docs/guide/defaults.md): raw, centred and value-baseline
 # weights on SB3's identity envs (10x SB3's budgets) and on CartPole-v1 / Acrobot-v1 at the zoo budgets, seeds 3-7.
 # Every run's record is kept in docs/results/defaults/runs/ (a rerun resumes); summary.md is the printed table.
 set -euo pipefail

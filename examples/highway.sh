@@ -10,7 +10,7 @@ out=docs/results/risk/highway
 rsreinforce-zoo choose-beta --algo rsdqn --env highway-fast-v0 --gym-packages highway_env -o "$out/choose_beta_rsdqn.json"
 
 # 2. DQN with highway-env's documented settings and RSDQN at those betas with the preconditioned, clipped, capped
-#    critic (precondition:True precondition_clip:1.0 max_exponent_over_estimate:11.0 proximal_weight:1.0), 10 seeds
+#    critic (critic_options: precondition, precondition_clip 1, max_exponent_over_estimate 11, proximal_weight 1), 10 seeds
 #    each, 2e4 steps. Each model: 100 episodes with sampled and with deterministic actions, and 100 deterministic ones
 #    at vehicles_density 1.5 and 2 (trained at 1).
 python -m rsreinforce_experiments highway --seeds 10 --workers 2 --rsdqn-betas -0.11 -0.33 -1.1 --out "$out"

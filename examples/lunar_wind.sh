@@ -12,9 +12,9 @@ rsreinforce-zoo choose-beta --algo rsdqn --env LunarLander-v3 --env-kwargs enabl
 
 # 2. PPO and DQN with rl_zoo3's tuned settings, RSPPO and RSDQN with the shipped entries at those betas (the study's
 #    defaults), 10 seeds each, at the zoo's budgets (1e6 steps for PPO and RSPPO, 1e5 for DQN and RSDQN). RSDQN runs
-#    with each critic of --rsdqn-critics (default: all three; linex, the plain LinEx loss; preconditioned, issue 32's
-#    first remedy, -params precondition:True proximal_weight:1.0; preconditioned_clipped, the same with
-#    precondition_clip:1.0). Each model: 100 episodes with sampled and with deterministic actions, and 100
+#    with each critic of --rsdqn-critics (default: all three; linex, the plain LinEx loss; preconditioned, the
+#    first remedy, critic_options precondition and proximal_weight 1; preconditioned_clipped, the same with
+#    precondition_clip 1). Each model: 100 episodes with sampled and with deterministic actions, and 100
 #    deterministic ones at wind_power 0, 5, 10, 20.
 python -m rsreinforce_experiments lunar-wind --seeds 10 --workers 2 \
     --rsppo-betas -0.0029 -0.0088 -0.029 --rsdqn-betas -0.0081 -0.024 -0.081 --out "$out"
@@ -25,7 +25,7 @@ rsreinforce-zoo risk-eval --env LunarLander-v3 --algo ppo ppo rsppo rsppo \
     -f "$out/zoo/ppo__seed0" "$out/zoo/ppo__seed1" "$out/zoo/rsppo_beta-0.029__seed0" "$out/zoo/rsppo_beta-0.029__seed1" \
     -n 100 --failure-info crashed -o "$out/risk_eval_example"
 
-# 4. Why RSDQN's critic diverges at t = 1 (issue 32): RSDQN probed on the replay buffer every 250 steps until the
+# 4. Why RSDQN's critic diverges at t = 1: RSDQN probed on the replay buffer every 250 steps until the
 #    guard stops it, with the shipped entry and with each of twelve candidate remedies, 3 seeds each, 20k steps.
 python -m rsreinforce_experiments critic-divergence --seeds 3 \
     --workers 2 --out docs/results/rsdqn/critic_divergence

@@ -9,7 +9,7 @@ from sb3_rsreinforce.rsreinforce import CnnPolicy, MlpPolicy, MultiInputPolicy, 
 from sb3_rsreinforce.rssac import RSSAC
 from sb3_rsreinforce.rstd3 import RSTD3
 
-__version__ = "0.2.0"
+__version__ = "0.4.0.dev0"
 
 __all__ = [
     "RSDDPG",

@@ -17,8 +17,13 @@ from sb3_rsreinforce.common.maths import ExponentialWeightError
 from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
 
 
-def test_package_exports():
-    assert isinstance(__version__, str) and __version__.count(".") == 2
+def test_package_exports_and_its_version_is_the_changelogs_newest():
+    import re
+    from pathlib import Path
+
+    changelog = (Path(__file__).resolve().parent.parent / "docs" / "misc" / "changelog.md").read_text()
+    newest = re.search(r"^## Release (\d+\.\d+\.\d+)", changelog, flags=re.M)
+    assert newest and re.fullmatch(rf"{re.escape(newest.group(1))}(\.dev\d+)?", __version__), (__version__, newest)
     assert RSReinforce.policy_aliases == {"MlpPolicy": MlpPolicy, "CnnPolicy": CnnPolicy, "MultiInputPolicy": MultiInputPolicy}
 
 
@@ -293,8 +298,8 @@ def test_loading_another_familys_model_is_one_clear_error(tmp_path):
     RSDQN("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "rsdqn")
     RSPPO("MlpPolicy", "Pendulum-v1", seed=0).save(tmp_path / "rsppo")
     for algorithm, file, held in (
-        (RSSAC, "rsdqn", "DQNPolicy"),
-        (RSPPO, "rsdqn", "DQNPolicy"),
+        (RSSAC, "rsdqn", "RSDQNPolicy"),
+        (RSPPO, "rsdqn", "RSDQNPolicy"),
         (RSDQN, "rsppo", "ActorCriticPolicy"),
     ):
         with pytest.raises(

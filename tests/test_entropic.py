@@ -136,33 +136,27 @@ def test_the_critics_expected_update_vanishes_at_the_exact_value(beta, gamma):
             assert shifted > 0.05  # and not elsewhere (a V that is 0.1 too low is pushed up)
 
 
-@pytest.mark.parametrize("normalized", [False, True])
 @pytest.mark.parametrize("beta", BETAS)
-def test_a_tabular_critic_trained_on_enumerated_data_converges_to_the_exact_value(beta, normalized):
-    # normalized: each state's whole expected update divided by its mean exp(beta u) (critic_loss's
-    # normalize_weights), so the step shrinks where the weights are large; its zero, where that mean is 1, stays.
+def test_a_tabular_critic_trained_on_enumerated_data_converges_to_the_exact_value(beta):
     gamma, exact = 0.9, exact_values(beta, 0.9)
     critic = np.zeros((HORIZON + 1, 2))
     for _ in range(300):  # semi-gradient steps toward V + A_rs, each state's exact expected update
         for t in range(HORIZON):
             for s in (0, 1):
                 targets, p = one_step_outcomes(critic, t, s, gamma)
-                scale = p @ np.exp(beta * (targets - critic[t, s])) if normalized else 1.0
-                critic[t, s] += 0.5 * p @ risk_sensitive_advantage(targets - critic[t, s], beta) / scale
+                critic[t, s] += 0.5 * p @ risk_sensitive_advantage(targets - critic[t, s], beta)
     np.testing.assert_allclose(critic, exact, atol=1e-6)
     assert np.abs(exact[:HORIZON] - exact_values(0.0, gamma)[:HORIZON]).max() > 0.05  # beta matters here
 
 
 @pytest.mark.parametrize("beta", [-0.7, 0.4])
-def test_normalized_weights_divide_the_critics_gradient_by_the_batch_mean_of_exp_beta_u(beta):
+def test_the_critics_gradient_is_the_linex_gradient_by_hand(beta):
     values = th.tensor([0.5, -1.0, 2.0, 0.0], dtype=th.float64, requires_grad=True)
     targets = th.tensor([3.0, -2.0, 0.5, 0.0], dtype=th.float64)
     [plain] = th.autograd.grad(critic_loss(targets - values, beta), [values])
-    [normalized] = th.autograd.grad(critic_loss(targets - values, beta, normalize_weights=True), [values])
     u = (targets - values).detach().numpy()
     by_hand = -2 * np.expm1(beta * u) / (beta * 4)  # the LinEx gradient in each V_i, of the batch's mean
     np.testing.assert_allclose(plain.numpy(), by_hand, rtol=1e-6)
-    np.testing.assert_allclose(normalized.numpy(), by_hand / np.exp(beta * u).mean(), rtol=1e-6)
 
 
 def test_preconditioning_turns_the_expected_linex_gradient_into_the_log_partition():

@@ -15,6 +15,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from sb3_rsreinforce import RSDQN
 from sb3_rsreinforce.common import entropic
 from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.envs import RiskyChoiceEnv, SlipperyGridEnv, grid_dp
 
 SMALL = {
@@ -25,7 +26,7 @@ SMALL = {
 
 @pytest.mark.parametrize("options", [{}, {"precondition": True, "proximal_weight": 1.0}])
 def test_at_beta_zero_rsdqn_is_dqn_seed_for_seed(options):
-    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, **options, **SMALL).learn(600)
+    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, critic_options=options, **SMALL).learn(600)
     theirs = DQN("MlpPolicy", "CartPole-v1", **SMALL).learn(600)
     for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
         assert th.equal(mine, reference)
@@ -97,10 +98,10 @@ def test_the_capped_linex_loss_is_exact_below_its_cap_and_its_tangent_above():
     assert loss.item() == pytest.approx((sum(exact) + tangent) / 3, rel=1e-6)
     # d/du of 2 f(beta u) / beta^2 is 2 f'(beta u) / beta; the third error's weight stops at exp(3) - 1
     np.testing.assert_allclose(gradient.numpy(), [2 * math.expm1(x) / -0.5 / 3 for x in (-0.5, 1.0, 3.0)], rtol=1e-6)
-    # with the batch's normalisation too, by the capped weights: an error whose exp(beta u) overflows stays finite
-    both = entropic.critic_loss(th.tensor([-1e4, 1.0]), -0.5, normalize_weights=True, max_exponent=3.0)
+    # an error whose exp(beta u) overflows stays finite past the cap
+    far = entropic.critic_loss(th.tensor([-1e4, 1.0]), -0.5, max_exponent=3.0)
     by_hand = (2 * (math.expm1(3.0) - 3.0 + math.expm1(3.0) * (5e3 - 3.0)) + 2 * (math.expm1(-0.5) + 0.5)) / 0.25 / 2
-    assert both.item() == pytest.approx(by_hand / ((math.exp(3.0) + math.exp(-0.5)) / 2), rel=1e-5)
+    assert far.item() == pytest.approx(by_hand, rel=1e-5)
 
 
 @pytest.mark.parametrize(("beta", "moved"), [(-0.1, 0.0), (-0.5, 6.23)])
@@ -175,7 +176,7 @@ def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(bet
     assert np.argmax(q) == preferred and model.predict(np.ones(1), deterministic=True)[0] == preferred
 
 
-def test_the_linex_update_is_logged_and_not_clipped_unless_asked(tmp_path):
+def test_the_linex_update_is_logged_and_not_clipped(tmp_path):
     model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, max_grad_norm=1e-3, **SMALL)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     clipped = []
@@ -184,8 +185,8 @@ def test_the_linex_update_is_logged_and_not_clipped_unless_asked(tmp_path):
     try:
         model.learn(400)
         assert clipped == []  # max_grad_norm is DQN's, at beta = 0; the LinEx gradient is left as it is
-        RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, clip_gradients=True, **SMALL).learn(400)
-        assert len(clipped) == 75  # every gradient step, with clip_gradients=True
+        RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, max_grad_norm=1e-3, **SMALL).learn(400)
+        assert len(clipped) == 75  # DQN's own train, at beta = 0: every gradient step
     finally:
         th.nn.utils.clip_grad_norm_ = real_clip
     log = (tmp_path / "progress.csv").read_text().splitlines()
@@ -228,16 +229,24 @@ def test_an_exponent_out_of_range_is_a_clear_error_not_a_nan():
         ({"beta": math.nan}, ValueError, "beta must be a finite real number"),
         ({"beta": "0.1"}, TypeError, "beta"),
         ({"double_q": "yes"}, TypeError, "double_q must be True or False"),
-        ({"clip_gradients": 1}, TypeError, "clip_gradients"),
-        ({"normalize_weights": "yes"}, TypeError, "normalize_weights"),
-        ({"max_exponent": 0.0}, ValueError, r"max_exponent must be a finite real number > 0"),
-        ({"precondition": 1}, TypeError, "precondition must be True or False"),
-        ({"precondition_clip": 0.0}, ValueError, r"precondition_clip must be a finite real number > 0"),
-        ({"precondition": True, "max_exponent_over_estimate": -1.0}, ValueError, "max_exponent_over_estimate must be"),
-        ({"max_exponent_over_estimate": 5.0}, ValueError, r"max_exponent_over_estimate=5.0 needs precondition=True"),
-        ({"precondition_clip": 1.0}, ValueError, r"precondition_clip=1.0 needs precondition=True"),
-        ({"proximal_weight": -1.0}, ValueError, r"proximal_weight must be in \[0.0, inf\]"),
-        ({"proximal_weight": "1"}, TypeError, "proximal_weight"),
+        ({"critic_options": {"normalize_weights": True}}, TypeError, r"critic_options: no option named 'normalize_weights'"),
+        ({"critic_options": "precondition"}, TypeError, "critic_options must be a CriticOptions, a dict of its fields"),
+        ({"critic_options": {"max_exponent": 0.0}}, ValueError, r"max_exponent must be a finite real number > 0"),
+        ({"critic_options": {"precondition": 1}}, TypeError, "precondition must be True or False"),
+        ({"critic_options": {"precondition_clip": 0.0}}, ValueError, r"precondition_clip must be a finite real number > 0"),
+        (
+            {"critic_options": {"precondition": True, "max_exponent_over_estimate": -1.0}},
+            ValueError,
+            "max_exponent_over_estimate must be",
+        ),
+        (
+            {"critic_options": {"max_exponent_over_estimate": 5.0}},
+            ValueError,
+            r"max_exponent_over_estimate=5.0 needs precondition=True",
+        ),
+        ({"critic_options": {"precondition_clip": 1.0}}, ValueError, r"precondition_clip=1.0 needs precondition=True"),
+        ({"critic_options": {"proximal_weight": -1.0}}, ValueError, r"proximal_weight must be in \[0.0, inf\]"),
+        ({"critic_options": {"proximal_weight": "1"}}, TypeError, "proximal_weight"),
         ({"cvar_alpha": 0.0}, ValueError, r"cvar_alpha must be in \(0, 1\]"),
         ({"gamma": 1.5}, ValueError, r"gamma must be in \[0.0, 1.0\]"),
     ],
@@ -251,7 +260,7 @@ def test_save_load_keeps_the_options_and_the_q_network(tmp_path):
     model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.2, double_q=True, **SMALL).learn(300)
     model.save(tmp_path / "model")
     loaded = RSDQN.load(tmp_path / "model", policy_kwargs=SMALL["policy_kwargs"])
-    assert (loaded.beta, loaded.double_q, loaded.clip_gradients) == (-0.2, True, False)
+    assert (loaded.beta, loaded.double_q, loaded.critic_options) == (-0.2, True, CriticOptions())
     observations = np.random.default_rng(0).normal(size=(8, 4)).astype(np.float32)
     np.testing.assert_array_equal(
         model.predict(observations, deterministic=True)[0], loaded.predict(observations, deterministic=True)[0]
@@ -266,8 +275,9 @@ def test_the_preconditioned_step_is_the_hand_built_one(over):
     import copy
 
     options = {"precondition": True, "proximal_weight": 0.7, "max_exponent_over_estimate": over}
-    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, **options, **SMALL).learn(300)
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.5, critic_options=options, **SMALL).learn(300)
     estimate = model.log_partition_net
+    assert estimate is model.policy.log_partition_net  # in the policy, as QR-DQN's quantile net
     q_net, log_partition = copy.deepcopy(model.q_net), copy.deepcopy(estimate)
     q_optimizer = th.optim.Adam(q_net.parameters(), lr=model.lr_schedule(1.0))
     q_optimizer.load_state_dict(copy.deepcopy(model.policy.optimizer.state_dict()))  # Adam's moments, not shared
@@ -319,10 +329,10 @@ def preconditioning_by_hand(log_partition: th.Tensor) -> th.Tensor:
 
 def test_save_load_keeps_the_preconditioners_estimate_and_its_optimizer(tmp_path):
     options = {"precondition": True, "precondition_clip": 2.0, "max_exponent_over_estimate": 9.0, "proximal_weight": 0.5}
-    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, **options, **SMALL).learn(300)
+    model = RSDQN("MlpPolicy", "CartPole-v1", beta=-0.3, critic_options=CriticOptions(**options), **SMALL).learn(300)
     model.save(tmp_path / "model")
     loaded = RSDQN.load(tmp_path / "model")
-    assert {key: getattr(loaded, key) for key in options} == options
+    assert loaded.critic_options == CriticOptions(**options) and loaded.log_partition_net is loaded.policy.log_partition_net
     saved = model.log_partition_net.state_dict()
     for name, mine in loaded.log_partition_net.state_dict().items():
         assert th.equal(mine, saved[name])

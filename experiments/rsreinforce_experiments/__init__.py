@@ -23,4 +23,4 @@ imports nothing from it. Micro-benchmarks (throughput, estimator variance, bandi
 the repository's ``benchmarks/``.
 """
 
-__version__ = "0.3.0"
+__version__ = "0.4.0.dev0"

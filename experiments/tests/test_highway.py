@@ -37,7 +37,9 @@ def test_the_dqn_arm_takes_the_shipped_entry_less_rsdqns_own_keys(tmp_path, monk
     )  # fmt: skip
     assert (written["gamma"], written["target_update_interval"], float(written["n_timesteps"])) == (0.8, 50, 2e4)
     # every RSDQN-only parameter is left out, whichever the entry names
-    monkeypatch.setattr(highway, "shipped_entry", lambda: {**entry, "precondition": True, "precondition_clip": 1.0})
+    monkeypatch.setattr(
+        highway, "shipped_entry", lambda: {**entry, "critic_options": {"precondition": True}, "double_q": True}
+    )
     assert yaml.safe_load(highway.dqn_config(tmp_path).read_text())[highway.ENV] == written
 
 

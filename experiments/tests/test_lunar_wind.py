@@ -28,7 +28,7 @@ def test_runs_go_seed_by_seed_over_every_arm_and_reject_beta_zero():
     both = lunar_wind.runs(arguments(algos=["dqn", "rsdqn"], seeds=1, rsdqn_critics=["linex", "preconditioned"]))
     assert [r.arm for r in both] == ["dqn", "rsdqn_beta-0.1", "rsdqn_beta-0.1_preconditioned"]
     assert both[2].name == "rsdqn_beta-0.1_preconditioned__seed0" and both[1].name == "rsdqn_beta-0.1__seed0"
-    assert lunar_wind.RSDQN_CRITICS[both[2].critic] == ("precondition:True", "proximal_weight:1.0")
+    assert lunar_wind.RSDQN_CRITICS[both[2].critic] == ("critic_options:dict(precondition=True, proximal_weight=1.0)",)
 
 
 def evaluation(crashes: int, landings: int, returns: list[float] | None = None) -> dict:
@@ -159,7 +159,7 @@ def test_a_run_is_trained_then_evaluated_and_one_stopped_by_the_guard_is_recorde
     assert finished["spec"]["seed"] == 3 and finished["timesteps"] == 500 and finished["eval_seconds"] >= 0
     stopped = LunarRun("rsdqn", -0.081, 3, timesteps=500, critic="preconditioned_capped").train(tmp_path)
     assert stopped["diverged"] == {"error": "the LinEx gradient's norm is 3.6e+21", "steps_before": 0}
-    assert "evaluations" not in stopped and calls[-1][0] == "train" and "max_exponent_over_estimate:11.0" in calls[-1][3]
+    assert "evaluations" not in stopped and calls[-1][0] == "train" and "max_exponent_over_estimate=11.0" in str(calls[-1][3])
     stderr = "ValueError: something else\n"  # any other failure is the sweep's, and raises
     with pytest.raises(subprocess.CalledProcessError):
         LunarRun("rsdqn", -0.081, 4, timesteps=500).train(tmp_path)

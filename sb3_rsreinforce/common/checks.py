@@ -115,7 +115,12 @@ def check_policy_observations(policy_class: type, observation_space: spaces.Spac
     from stable_baselines3.common.preprocessing import is_image_space
     from stable_baselines3.common.torch_layers import NatureCNN
 
-    parameter = inspect.signature(policy_class).parameters.get("features_extractor_class")
+    parameter = None
+    for cls in policy_class.__mro__:  # the first that names it: a subclass may take (*args, **kwargs) on to its parent
+        if "__init__" in vars(cls) and cls is not object:
+            parameter = inspect.signature(cls).parameters.get("features_extractor_class")
+            if parameter is not None:
+                break
     extractor = policy_kwargs.get("features_extractor_class", parameter.default if parameter is not None else None)
     if extractor is not NatureCNN:
         return

@@ -111,7 +111,6 @@ def tilting_weights(td_sums: np.ndarray, beta: float) -> np.ndarray:
 def critic_loss(
     errors: th.Tensor,
     beta: float,
-    normalize_weights: bool = False,
     max_exponent: float | th.Tensor | None = None,
     factors: th.Tensor | None = None,
 ) -> th.Tensor:
@@ -120,18 +119,15 @@ def critic_loss(
     ``mean(u^2)`` at ``beta == 0`` (and its limit), and in float64 whatever the errors' dtype.
 
     Its gradient in ``V_i`` is ``-2 (exp(beta u_i) - 1) / (beta n)``: each error's weight is exponential in it. With
-    ``normalize_weights`` the loss is divided by the batch's mean ``exp(beta u)`` (held constant), so the gradient is
-    the same direction at a bounded scale; a batch-wide factor leaves the zero of a whole batch's gradient where it
-    was (the mean ``exp(beta u)`` is 1 there). With ``max_exponent`` the loss goes on linearly past
+    ``max_exponent`` the loss goes on linearly past
     ``beta u = max_exponent``, so no weight exceeds ``exp(max_exponent)``: that moves the fixed point toward the
     median wherever a target's ``beta u`` passes it (a Huber-like LinEx); a tensor of caps, one per error, caps each
-    error at its own (as RSDQN's ``max_exponent_over_estimate``, a cap above an estimate of each ``(s, a)``'s
+    error at its own (as RSDQN's ``CriticOptions.max_exponent_over_estimate``, a cap above an estimate of each ``(s, a)``'s
     ``log E[exp(beta u)]``). ``factors`` multiply each error's term (held constant): a positive factor of the state
     and action alone, as :func:`preconditioning`'s, leaves each ``(s, a)``'s zero where it was.
 
     :param errors: ``y - V``, the critic's targets minus its predictions
     :param beta: the risk parameter
-    :param normalize_weights: divide by the batch's mean ``exp(beta u)`` (ignored at ``beta == 0``)
     :param max_exponent: where ``beta u`` passes it, the loss's slope stays ``exp(max_exponent) - 1``: a number, or
         one per error, the shape of ``errors`` (None: exact)
     :param factors: a positive factor per error, the shape of ``errors`` (None: 1; ignored at ``beta == 0``)
@@ -151,10 +147,21 @@ def critic_loss(
     terms = slopes - capped if cap is None else slopes - capped + slopes * (u - capped)  # the tangent past the cap
     if held is not None:
         terms = held * terms
-    loss = 2 * terms.mean() / beta**2
-    if normalize_weights:  # by the weights the loss uses (capped ones, with the cap)
-        loss = loss / th.exp(capped.detach()).mean()
-    return loss.float()
+    return (2 * terms.mean() / beta**2).float()
+
+
+def proximal_term(values: th.Tensor, anchors: th.Tensor, weight: float) -> th.Tensor:
+    """
+    ``weight`` times the mean ``(V - V_target)^2``: the critic held near its target network's own values at the same
+    inputs (:class:`~sb3_rsreinforce.common.options.CriticOptions`' ``proximal_weight``). Zero where the two agree,
+    so it is zero at any fixed point of the target network's updates.
+
+    :param values: the critic's values, with their graph
+    :param anchors: the target network's values at the same inputs (no graph)
+    :param weight: at least 0
+    :return: a scalar tensor
+    """
+    return weight * ((values - anchors.detach()) ** 2).mean()
 
 
 def soft_max_ce(targets: np.ndarray, probabilities: np.ndarray, beta: float, axis: int = -1) -> np.ndarray:

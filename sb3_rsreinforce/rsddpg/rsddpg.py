@@ -8,6 +8,7 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.rstd3.rstd3 import RSTD3
 
 SelfRSDDPG = TypeVar("SelfRSDDPG", bound="RSDDPG")
@@ -24,8 +25,8 @@ class RSDDPG(RSTD3):
     ``Q(s, mu(s))``, climbs the entropic value itself. Without the smoothing noise, the certainty equivalent is over
     the next state alone. ``beta == 0`` is DDPG exactly (TD3's ``train``, which DDPG runs).
 
-    Every parameter but ``beta`` and ``cvar_alpha`` is DDPG's, in DDPG's order, so a positional call means what it
-    means for DDPG. Those two are keyword-only.
+    Every parameter but ``beta``, ``critic_options`` and ``cvar_alpha`` is DDPG's, in DDPG's order, so a
+    positional call means what it means for DDPG. Those three are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -52,8 +53,11 @@ class RSDDPG(RSTD3):
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
-    :param beta: The risk parameter (keyword-only, as is ``cvar_alpha``): ``beta < 0`` is risk-averse, ``beta > 0``
-        risk-seeking, ``beta == 0`` is DDPG. It multiplies TD errors in reward units: scale it with the rewards
+    :param beta: The risk parameter (keyword-only, as are ``critic_options`` and ``cvar_alpha``): ``beta < 0`` is
+        risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` is DDPG. It multiplies TD errors in reward units: scale it
+        with the rewards
+    :param critic_options: RSTD3's: ``max_exponent`` and ``proximal_weight`` of a
+        :class:`~sb3_rsreinforce.common.options.CriticOptions` (or a dict of them). None (the default): the exact LinEx loss
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -83,6 +87,7 @@ class RSDDPG(RSTD3):
         _init_setup_model: bool = True,
         *,
         beta: float = -0.01,
+        critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
         super().__init__(
@@ -112,6 +117,7 @@ class RSDDPG(RSTD3):
             target_policy_noise=0.1,
             _init_setup_model=False,
             beta=beta,
+            critic_options=critic_options,
             cvar_alpha=cvar_alpha,
         )
         self.policy_kwargs.setdefault("n_critics", 1)  # one critic, as DDPG

@@ -1,9 +1,12 @@
-# This file is here to define MlpPolicy/CnnPolicy/MultiInputPolicy that work for RSDQN (DQN's own), and the
-# preconditioner's estimate network
-import torch as th
-from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
+"""RSDQN's policies: DQN's, with the preconditioner's estimate network beside the Q-network when it is asked for."""
 
-__all__ = ["CnnPolicy", "LogPartitionEstimate", "MlpPolicy", "MultiInputPolicy"]
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.dqn import policies as dqn
+
+__all__ = ["CnnPolicy", "LogPartitionEstimate", "MlpPolicy", "MultiInputPolicy", "RSDQNPolicy"]
 
 
 class LogPartitionEstimate(th.nn.Module):
@@ -18,7 +21,7 @@ class LogPartitionEstimate(th.nn.Module):
     :param learning_rate: the optimizer's initial learning rate
     """
 
-    def __init__(self, policy: DQNPolicy, learning_rate: float) -> None:
+    def __init__(self, policy: dqn.DQNPolicy, learning_rate: float) -> None:
         super().__init__()
         self.mean = policy.make_q_net()
         self.excess = policy.make_q_net()
@@ -32,3 +35,40 @@ class LogPartitionEstimate(th.nn.Module):
         """:return: ``mean`` and ``excess`` at each ``(s, a)``, ``(batch, 1)`` each"""
         index = actions.long()
         return th.gather(self.mean(observations), dim=1, index=index), th.gather(self.excess(observations), 1, index)
+
+
+class RSDQNPolicy(dqn.DQNPolicy):
+    """
+    DQN's policy (its Q-network and target network, built as DQN builds them), and with ``log_partition_estimate``
+    the preconditioner's estimate, ``log_partition_net`` (:class:`LogPartitionEstimate`), built after them: without
+    it, nothing more is drawn from the generator than DQN draws, so RSDQN at ``beta == 0`` is DQN seed for seed.
+
+    :param log_partition_estimate: build ``log_partition_net`` (RSDQN sets it for ``critic_options`` with
+        ``precondition`` at ``beta != 0``)
+    :param args: DQN's policy's positional parameters
+    :param kwargs: DQN's policy's keyword parameters
+    """
+
+    def __init__(self, *args: Any, log_partition_estimate: bool = False, **kwargs: Any) -> None:
+        self.log_partition_estimate = log_partition_estimate
+        self.log_partition_net: LogPartitionEstimate | None = None
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        if self.log_partition_estimate:
+            self.log_partition_net = LogPartitionEstimate(self, lr_schedule(1.0))
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {**super()._get_constructor_parameters(), "log_partition_estimate": self.log_partition_estimate}
+
+
+MlpPolicy = RSDQNPolicy
+
+
+class CnnPolicy(RSDQNPolicy, dqn.CnnPolicy):
+    """:class:`RSDQNPolicy` with DQN's CNN features extractor (``NatureCNN``) by default."""
+
+
+class MultiInputPolicy(RSDQNPolicy, dqn.MultiInputPolicy):
+    """:class:`RSDQNPolicy` for dict observations (DQN's ``CombinedExtractor``) by default."""

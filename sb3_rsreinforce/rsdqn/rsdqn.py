@@ -8,20 +8,15 @@ from stable_baselines3 import DQN
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayBufferSamples, Schedule
-from stable_baselines3.dqn.policies import CnnPolicy, DQNPolicy, MlpPolicy, MultiInputPolicy
+from stable_baselines3.dqn.policies import DQNPolicy
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import (
-    check_bool,
-    check_policy_observations,
-    check_positive_real,
-    check_real,
-    check_tail_fraction,
-)
+from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning
+from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
-from sb3_rsreinforce.rsdqn.policies import LogPartitionEstimate
+from sb3_rsreinforce.rsdqn.policies import CnnPolicy, LogPartitionEstimate, MlpPolicy, MultiInputPolicy, RSDQNPolicy
 
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
 
@@ -40,24 +35,20 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
 
     The LinEx gradient grows as ``exp(beta u)``: at ``beta < 0`` rare bad outcomes carry it. Clipping its norm
     (DQN's ``max_grad_norm``) would shrink exactly those updates and move the fixed point off the certainty
-    equivalent, so for ``beta != 0`` RSDQN does not clip unless ``clip_gradients=True``; the gradient's norm is
-    logged as ``train/grad_norm`` either way. Overflow of ``exp(beta u)`` raises
-    :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
+    equivalent, so for ``beta != 0`` RSDQN does not clip; the gradient's norm is logged as ``train/grad_norm``.
+    Overflow of ``exp(beta u)`` raises :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
 
     At strong risk aversion that gradient is bounded by 1 (per transition, in units of ``2 / |beta|``) where Q lies
     below its target and exponential where it lies above, and the fitted Q-values can fall without bound (the
-    ``critic-divergence`` study). ``precondition=True`` multiplies each transition's LinEx term by
+    ``critic-divergence`` study). ``critic_options`` (:class:`~sb3_rsreinforce.common.options.CriticOptions`) holds
+    the remedies: ``precondition`` multiplies each transition's LinEx term by
     :func:`~sb3_rsreinforce.common.entropic.preconditioning` of an estimate of ``log E[exp(beta u) | s, a]``
-    (:class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`, fitted beside the Q-network), so the expected
-    pull is linear in the certainty-equivalent gap on both sides; ``proximal_weight`` adds
-    ``proximal_weight (Q(s, a) - Q_target(s, a))^2``, zero where the online network agrees with its target network.
-    Both leave the fixed point where it was: the factor depends on ``(s, a)`` alone, and the proximal term vanishes at
-    any fixed point of the target network's updates.
+    (the policy's ``log_partition_net``, :class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`), so the
+    expected pull is linear in the certainty-equivalent gap on both sides; ``proximal_weight`` adds
+    ``proximal_weight (Q(s, a) - Q_target(s, a))^2``. Both leave the fixed point where it was.
 
-    Every parameter but ``beta``, ``double_q``, ``clip_gradients``, ``normalize_weights``, ``max_exponent``,
-    ``precondition``, ``precondition_clip``, ``max_exponent_over_estimate``, ``proximal_weight`` and ``cvar_alpha``
-    is DQN's, in DQN's order, so a positional call means what it means for DQN (see SB3's DQN for its paper and
-    code). Those ten are keyword-only.
+    Every parameter but ``beta``, ``double_q``, ``critic_options`` and ``cvar_alpha`` is DQN's, in DQN's order, so a
+    positional call means what it means for DQN (see SB3's DQN for its paper and code). Those four are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -79,7 +70,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
     :param exploration_initial_eps: initial value of random action probability
     :param exploration_final_eps: final value of random action probability
-    :param max_grad_norm: The maximum value for the gradient clipping (at ``beta == 0``, or with ``clip_gradients``)
+    :param max_grad_norm: The maximum value for the gradient clipping (at ``beta == 0``: the LinEx gradient is not clipped)
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
@@ -92,29 +83,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         risk-seeking, ``beta == 0`` is DQN. It multiplies TD errors in reward units: scale it with the rewards
     :param double_q: Double DQN's target, ``r + gamma Q_target(s', argmax_a' Q(s', a'))``: the online network chooses,
         the target network values (``beta != 0``; DQN's own target at ``beta == 0``)
-    :param clip_gradients: Clip the LinEx gradient's norm to ``max_grad_norm`` as DQN clips its Huber gradient. Off by
-        default: clipping moves the fixed point off the certainty equivalent
-    :param normalize_weights: Divide each batch's LinEx loss by the batch's mean ``exp(beta u)``: the gradient's
-        direction is kept and its scale bounded (see :func:`~sb3_rsreinforce.common.entropic.critic_loss`). Off by
-        default
-    :param max_exponent: Continue the LinEx loss linearly past ``beta u = max_exponent``: no transition's weight
-        exceeds ``exp(max_exponent)``. It moves the fixed point toward the median where a target's ``beta u`` passes
-        it. None (the default): the exact loss
-    :param precondition: Multiply each transition's LinEx term by ``c(l) = l / (exp(l) - 1)`` of the
-        :class:`~sb3_rsreinforce.rsdqn.policies.LogPartitionEstimate`'s ``l(s, a)``, fitted at each gradient step;
-        the fixed point is kept. Off by default (``beta == 0``: ignored)
-    :param precondition_clip: With ``precondition``, clip each ``(s, a)``'s expected pull ``l`` to
-        ``[-precondition_clip, precondition_clip]`` (Huber's loss of the certainty-equivalent gap, in units of
-        ``beta u``); the fixed point is kept. None (the default): unclipped
-    :param max_exponent_over_estimate: With ``precondition``, continue each transition's LinEx term linearly past
-        ``beta u = l(s, a) + max_exponent_over_estimate``, and the estimate's own fit likewise past
-        ``max_exponent_over_estimate`` above it: no transition's ``beta u`` counts for more than that above the
-        estimate, however far the estimate lags. At the fixed point (``l = 0``) an outcome of probability ``p`` has
-        ``beta u <= log(1/p)``, so the fixed point is kept wherever every outcome of the target at ``(s, a)`` has
-        probability at least ``exp(-max_exponent_over_estimate)`` (a replay buffer of ``N`` transitions: ``log N``
-        suffices). None (the default): uncapped
-    :param proximal_weight: Add ``proximal_weight`` times the mean ``(Q(s, a) - Q_target(s, a))^2`` to the loss (the
-        target network's own value at ``(s, a)``), at least 0; the fixed point is kept. 0 (the default): none
+    :param critic_options: The LinEx critic's remedies for strong risk aversion, a
+        :class:`~sb3_rsreinforce.common.options.CriticOptions` or a dict of its fields. None (the default): the exact
+        LinEx loss
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -156,34 +127,12 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         *,
         beta: float = -0.01,
         double_q: bool = False,
-        clip_gradients: bool = False,
-        normalize_weights: bool = False,
-        max_exponent: float | None = None,
-        precondition: bool = False,
-        precondition_clip: float | None = None,
-        max_exponent_over_estimate: float | None = None,
-        proximal_weight: float = 0.0,
+        critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
         self.beta = check_real("beta", beta)
         self.double_q = check_bool("double_q", double_q)
-        self.clip_gradients = check_bool("clip_gradients", clip_gradients)
-        self.normalize_weights = check_bool("normalize_weights", normalize_weights)
-        self.max_exponent = None if max_exponent is None else check_positive_real("max_exponent", max_exponent)
-        self.precondition = check_bool("precondition", precondition)
-        self.precondition_clip = (
-            None if precondition_clip is None else check_positive_real("precondition_clip", precondition_clip)
-        )
-        self.max_exponent_over_estimate = (
-            None
-            if max_exponent_over_estimate is None
-            else check_positive_real("max_exponent_over_estimate", max_exponent_over_estimate)
-        )
-        estimate_options = {"precondition_clip": precondition_clip, "max_exponent_over_estimate": max_exponent_over_estimate}
-        for name, value in estimate_options.items():
-            if value is not None and not self.precondition:
-                raise ValueError(f"{name}={value!r} needs precondition=True: it acts on the preconditioner's estimate")
-        self.proximal_weight = check_real("proximal_weight", proximal_weight, 0.0)
+        self.critic_options = CriticOptions.of(critic_options)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
@@ -217,18 +166,24 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
 
     def _setup_model(self) -> None:
         check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
+        if self.critic_options.precondition and self.beta != 0:  # nothing more drawn at beta == 0: DQN seed for seed
+            if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, RSDQNPolicy)):
+                raise ValueError(
+                    "critic_options: precondition=True needs one of RSDQN's policies (sb3_rsreinforce.rsdqn.policies: "
+                    f"'MlpPolicy', 'CnnPolicy', 'MultiInputPolicy' or an RSDQNPolicy), got {self.policy_class!r}"
+                )
+            self.policy_kwargs = {**self.policy_kwargs, "log_partition_estimate": True}
         super()._setup_model()
-        self.log_partition_net: LogPartitionEstimate | None = None
-        if self.precondition and self.beta != 0:  # nothing drawn at beta == 0, where RSDQN is DQN seed for seed
-            self.log_partition_net = LogPartitionEstimate(self.policy, self.lr_schedule(1.0)).to(self.device)
+        # The estimate lives in the policy, as QR-DQN's quantile net does: saved, loaded and moved with it.
+        self.log_partition_net: LogPartitionEstimate | None = getattr(self.policy, "log_partition_net", None)
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "log_partition_net"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
-        if self.log_partition_net is not None:
-            state_dicts = [*state_dicts, "log_partition_net", "log_partition_net.optimizer"]
+        if self.log_partition_net is not None:  # its parameters are the policy's; its optimizer is its own
+            state_dicts = [*state_dicts, "policy.log_partition_net.optimizer"]
         return state_dicts, variables
 
     @th.no_grad()
@@ -271,21 +226,22 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             current_q_values = th.gather(self.q_net(replay_data.observations), dim=1, index=actions)
             errors = target_q_values - current_q_values
             factors = fit = None
-            caps: float | th.Tensor | None = self.max_exponent
+            options = self.critic_options
+            caps: float | th.Tensor | None = options.max_exponent
             if estimate is not None:  # c(l) of the estimate l(s, a), and the estimate's own fit to this batch
                 mean, excess = estimate(replay_data.observations, actions)
                 log_partition = (mean + excess.clamp(min=0)).detach().double()
-                factors = preconditioning(log_partition, self.precondition_clip)
-                over = self.max_exponent_over_estimate
+                factors = preconditioning(log_partition, options.precondition_clip)
+                over = options.max_exponent_over_estimate
                 if over is not None:  # a cap above the estimate (and under max_exponent, where both are set)
                     caps = log_partition + over if caps is None else (log_partition + over).clamp(max=caps)
                 fit = log_partition_loss(self.beta * errors.detach(), mean, excess, self.beta, over)
             # The LinEx loss, whose minimiser is the certainty equivalent of the target (SB3's MSE at beta = 0).
-            loss = critic_loss(errors, self.beta, self.normalize_weights, caps, factors)
-            if self.proximal_weight:
+            loss = critic_loss(errors, self.beta, caps, factors)
+            if options.proximal_weight:
                 with th.no_grad():  # the target network's own value at (s, a)
                     anchors = th.gather(self.q_net_target(replay_data.observations), 1, actions)
-                loss = loss + self.proximal_weight * ((current_q_values - anchors) ** 2).mean()
+                loss = loss + options.proximal_weight * ((current_q_values - anchors) ** 2).mean()
             losses.append(loss.item())
             if fit is not None:
                 fits.append(fit.detach())
@@ -293,8 +249,6 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
                 optimizer.zero_grad()
             (loss if fit is None else loss + fit).backward()
             norms.append(checked_critic_gradient_norm(self.policy.optimizer, self.beta))
-            if self.clip_gradients:
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
             for optimizer in optimizers:
                 optimizer.step()
 
@@ -315,13 +269,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             "gamma": self.gamma,
             "target_update_interval": self.target_update_interval,
             "double_q": self.double_q,
-            "clip_gradients": self.clip_gradients,
-            "normalize_weights": self.normalize_weights,
-            "max_exponent": self.max_exponent,
-            "precondition": self.precondition,
-            "precondition_clip": self.precondition_clip,
-            "max_exponent_over_estimate": self.max_exponent_over_estimate,
-            "proximal_weight": self.proximal_weight,
+            **self.critic_options.hparams(),
         }
 
     def learn(

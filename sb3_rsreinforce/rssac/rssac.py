@@ -14,7 +14,8 @@ from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolic
 
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
-from sb3_rsreinforce.common.entropic import critic_loss
+from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
+from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
@@ -43,8 +44,8 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
     Overflow of ``exp(beta u)``, or a critic gradient whose square overflows float32, raises
     :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN; nothing is clipped.
 
-    Every parameter but ``beta`` and ``cvar_alpha`` is SAC's, in SAC's order, so a positional call means what it means
-    for SAC (see SB3's SAC for its paper and code). Those two are keyword-only.
+    Every parameter but ``beta``, ``critic_options`` and ``cvar_alpha`` is SAC's, in SAC's order, so a
+    positional call means what it means for SAC (see SB3's SAC for its paper and code). Those three are keyword-only.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
@@ -79,8 +80,12 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
-    :param beta: The risk parameter (keyword-only, as is ``cvar_alpha``): ``beta < 0`` is risk-averse, ``beta > 0``
-        risk-seeking, ``beta == 0`` is SAC. It multiplies TD errors in reward units: scale it with the rewards
+    :param beta: The risk parameter (keyword-only, as are ``critic_options`` and ``cvar_alpha``): ``beta < 0`` is
+        risk-averse, ``beta > 0`` risk-seeking, ``beta == 0`` is SAC. It multiplies TD errors in reward units: scale it
+        with the rewards
+    :param critic_options: The LinEx critics' remedies for strong risk aversion, a
+        :class:`~sb3_rsreinforce.common.options.CriticOptions` or a dict of its fields: ``max_exponent`` and
+        ``proximal_weight`` (``precondition`` is RSDQN's). None (the default): the exact LinEx loss
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
@@ -123,9 +128,11 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
         _init_setup_model: bool = True,
         *,
         beta: float = -0.01,
+        critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
         self.beta = check_real("beta", beta)
+        self.critic_options = CriticOptions.of(critic_options, discrete=False)
         self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
         gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
@@ -211,7 +218,13 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
             # The LinEx loss of each critic, whose minimiser is the certainty equivalent of the target, summed and halved
             # as SAC sums and halves its MSEs: the mean over the critics' columns, in one pass.
             current_q_values = th.cat(self.critic(replay_data.observations, replay_data.actions), dim=1)
-            loss = 0.5 * len(self.critic.q_networks) * critic_loss(target_q_values - current_q_values, self.beta)
+            options = self.critic_options
+            critics = 0.5 * len(self.critic.q_networks)
+            loss = critics * critic_loss(target_q_values - current_q_values, self.beta, options.max_exponent)
+            if options.proximal_weight:  # each critic held near its own target network at (s, a)
+                with th.no_grad():
+                    anchors = th.cat(self.critic_target(replay_data.observations, replay_data.actions), dim=1)
+                loss = loss + critics * proximal_term(current_q_values, anchors, options.proximal_weight)
             critic_losses.append(loss.item())
             self.critic.optimizer.zero_grad()
             loss.backward()
@@ -248,6 +261,7 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
             "batch_size": self.batch_size,
             "gamma": self.gamma,
             "tau": self.tau,
+            **self.critic_options.hparams(),
             "ent_coef": str(self.ent_coef),
         }
 

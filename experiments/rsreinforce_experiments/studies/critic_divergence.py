@@ -1,5 +1,5 @@
 """
-Why RSDQN's LinEx critic diverges on windy LunarLander at strong risk aversion (issue 32): the critic's TD errors,
+Why RSDQN's LinEx critic diverges on windy LunarLander at strong risk aversion: the critic's TD errors,
 ``exp(beta u)`` and the Q-values, measured on the replay buffer every ``PROBE_EVERY`` steps of training until the
 guard (:class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`) stops it or the budget ends.
 
@@ -31,7 +31,7 @@ import numpy as np
 
 from rsreinforce_experiments.runner import add_seed_arguments, seed_range, write_summary
 
-HELP = "issue 32: RSDQN's critic on windy LunarLander, probed until it diverges (TD errors' tail, exp(beta u), Q drift)"
+HELP = "RSDQN's critic on windy LunarLander, probed until it diverges (TD errors' tail, exp(beta u), Q drift)"
 OUT = "runs/critic_divergence"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
@@ -45,7 +45,7 @@ ARMS: dict[str, dict[str, Any]] = {
     "double_q": {"double_q": True},
     "polyak": {"tau": 0.005, "target_update_interval": 1},
     "small_lr": {"learning_rate": 1e-4},
-    "capped": {"max_exponent": 3.0},
+    "capped": {"critic_options": {"max_exponent": 3.0}},
     "preconditioned": {},
     "preconditioned_mean": {},
     "clipped_norm": {"clip_gradients": True},
@@ -53,8 +53,8 @@ ARMS: dict[str, dict[str, Any]] = {
     "preconditioned_proximal": {},
     "cumulant_proximal": {},
     "cumulant": {},
-    "rsdqn_remedy": {"precondition": True, "proximal_weight": 1.0},
-    "rsdqn_remedy_clipped": {"precondition": True, "precondition_clip": 1.0, "proximal_weight": 1.0},
+    "rsdqn_remedy": {"critic_options": {"precondition": True, "proximal_weight": 1.0}},
+    "rsdqn_remedy_clipped": {"critic_options": {"precondition": True, "precondition_clip": 1.0, "proximal_weight": 1.0}},
 }
 """Each arm's RSDQN keyword arguments beyond the shipped entry's (``linex``: none): the LinEx weights divided by
 their batch mean; double Q-learning's target; a Polyak-averaged target network in place of a copy every 250 steps;
@@ -70,6 +70,10 @@ LinEx loss plus ``PROXIMAL_WEIGHT (Q(s, a) - Q_target(s, a))^2``, the target net
 that estimate without the proximal term; ``rsdqn_remedy``, RSDQN's own ``precondition=True, proximal_weight=1.0``
 (what ``cumulant_proximal`` became, with the estimate's networks built fresh); ``rsdqn_remedy_clipped``, the same
 with ``precondition_clip=1``: each ``(s, a)``'s expected pull clipped to 1 in units of ``beta u``."""
+RETIRED = ("normalized", "clipped_norm")
+"""Arms whose options this study measured not to help (2 of 3 seeds diverged with each, 3 of 3 without) and which
+then left RSDQN (``normalize_weights``, ``clip_gradients``): their committed records are read and summarised, but they
+are no longer trained."""
 PROTOTYPES = {
     "preconditioned": ("exp", 0.0),
     "preconditioned_mean": ("mean", 0.0),
@@ -306,7 +310,8 @@ def precondition(model: Any, estimate: str | None = "exp", proximal: float = 0.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arms, betas, seeds and the budget."""
-    parser.add_argument("--arms", nargs="+", choices=list(ARMS), default=list(ARMS))
+    trainable = [arm for arm in ARMS if arm not in RETIRED]
+    parser.add_argument("--arms", nargs="+", choices=trainable, default=trainable)
     parser.add_argument("--betas", nargs="+", type=float, default=list(BETAS))
     add_seed_arguments(parser, 3)
     parser.add_argument("--timesteps", type=int, default=TIMESTEPS, help="training steps per run (or until it diverges)")

@@ -1,5 +1,5 @@
 """
-Which estimator default? The paper's raw weights, centred weights and a value baseline, side by side (issue 12, §3).
+Which estimator default? The paper's raw weights, centred weights and a value baseline, side by side.
 
 At small |beta| the weight ``beta * exp(beta * R_t)`` is mostly the constant ``beta``. Centring it,
 ``beta * expm1(beta * R_t)`` (a constant baseline equal to beta: unbiased), removes that constant; a learned value

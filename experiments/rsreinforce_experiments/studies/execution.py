@@ -1,5 +1,5 @@
 """
-Optimal execution, where the criterion's optimum is known in closed form at every beta (issue 31): each member
+Optimal execution, where the criterion's optimum is known in closed form at every beta: each member
 against its parent on ``OptimalExecution-v0`` (``OptimalExecutionDiscrete-v0`` for RSDQN and DQN), Almgren-Chriss's
 liquidation with their example's parameters. Under CARA utility (``beta = -A``) the optimal policy is deterministic
 and is the closed-form schedule (:func:`~sb3_rsreinforce.envs.optimal_execution.almgren_chriss_schedule`): TWAP at

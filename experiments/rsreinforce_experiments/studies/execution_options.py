@@ -1,5 +1,5 @@
 """
-Why the policy-gradient members and RSDQN miss the execution optimum (issue 31, part 5): the study ``execution``'s
+Why the policy-gradient members and RSDQN miss the execution optimum: the study ``execution``'s
 runs again, each member beside the options that address one suspected cause, side by side on the same seeds.
 
 - RSReinforce and RSPPO: SB3's Gaussian policy starts at std 1 (``log_std_init=0``), wider than the whole [0, 1]

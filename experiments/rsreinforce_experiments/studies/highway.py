@@ -1,5 +1,5 @@
 """
-Benchmark 5: collisions on highway-env's ``highway-fast-v0``, and what fewer of them cost in speed (issue 32).
+Benchmark 5: collisions on highway-env's ``highway-fast-v0``, and what fewer of them cost in speed.
 
 Every arm trains on ``highway-fast-v0`` at highway-env's defaults (3 lanes, 20 other vehicles, ``vehicles_density``
 1, 30 decisions a run) through the RL Zoo, with the shipped entry of ``zoo_configs/rsdqn.yml`` (highway-env's own

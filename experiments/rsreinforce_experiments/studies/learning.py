@@ -43,8 +43,11 @@ CONFIGS = {
 """Where each zoo algorithm's budget is read: our YAML, whose budgets are rl_zoo3's for the parent."""
 PARENTS = ("ppo", "dqn", "sac")
 """SB3's own algorithms among ``ALGOS``: the parents the members are measured against."""
-ZOO_ARMS = {"rsdqn_clip": ("rsdqn", ("clip_gradients:True",))}
-"""Arms that are a zoo algorithm with ``-params`` on top of its shipped entry (RSDQN with DQN's gradient clip)."""
+ZOO_ARMS: dict[str, tuple[str, tuple[str, ...]]] = {}
+"""Arms that are a zoo algorithm with ``-params`` on top of its shipped entry (none now)."""
+RETIRED = ("rsdqn_clip",)
+"""Arms whose records are summarised but which are no longer trained: ``rsdqn_clip``, RSDQN with DQN's gradient clip,
+whose ``clip_gradients`` option left RSDQN (the ``critic-divergence`` study: it did not stop the divergence)."""
 EVAL_EPISODES = 20
 
 
@@ -98,7 +101,7 @@ RUN = LearningRun
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Envs, algorithms, seeds and the budget."""
     parser.add_argument("--envs", nargs="+", choices=ENVS, default=list(ENVS[:4]))
-    parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS[:2]))
+    parser.add_argument("--algos", nargs="+", choices=[a for a in ALGOS if a not in RETIRED], default=list(ALGOS[:2]))
     add_seed_arguments(parser, 3)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
 

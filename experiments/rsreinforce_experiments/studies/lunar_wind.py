@@ -59,15 +59,15 @@ RSDQN_BETAS = (-0.0081, -0.024, -0.081)
 proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
 RSDQN_CRITICS = {
     "linex": (),
-    "preconditioned": ("precondition:True", "proximal_weight:1.0"),
-    "preconditioned_clipped": ("precondition:True", "precondition_clip:1.0", "proximal_weight:1.0"),
+    "preconditioned": ("critic_options:dict(precondition=True, proximal_weight=1.0)",),
+    "preconditioned_clipped": ("critic_options:dict(precondition=True, precondition_clip=1.0, proximal_weight=1.0)",),
     "preconditioned_capped": (
-        "precondition:True", "precondition_clip:1.0", "max_exponent_over_estimate:11.0", "proximal_weight:1.0",
+        "critic_options:dict(precondition=True, precondition_clip=1.0, max_exponent_over_estimate=11.0, proximal_weight=1.0)",
     ),
 }  # fmt: skip
 """RSDQN's critic in each arm, as the zoo's hyperparameters beyond the shipped entry: the plain LinEx loss (the
 arms first run, which diverged at strong risk aversion), the preconditioned LinEx loss with the proximal term
-(issue 32's first remedy, from the ``critic-divergence`` study), and the same with each ``(s, a)``'s expected pull
+(the first remedy that the ``critic-divergence`` study found), and the same with each ``(s, a)``'s expected pull
 clipped to 1 (its second, after the first stopped at 83k steps), and the same with no transition's ``beta u`` counted
 for more than 11 above the estimate (its third, after the second stopped at 51k steps on one transition's weight;
 11 > log 50,000, the replay buffer, so the fixed point is kept)."""

@@ -1,5 +1,5 @@
 """
-The risky path on layouts nobody tuned for (issue 31): benchmark 2a's arms on seeded random layouts of its kind
+The risky path on layouts nobody tuned for: benchmark 2a's arms on seeded random layouts of its kind
 (:func:`~sb3_rsreinforce.envs.slippery_grid.random_layout`: 4x5 to 7x7, one or two hazard rows beside a short route),
 each against the exact DP of the exponential criterion.
 
