@@ -44,3 +44,18 @@ def test_ppos_positional_call_means_the_same_for_rsppo():
     n_positional = len(positional(PPO)) - 1  # without self
     with pytest.raises(TypeError, match="positional argument"):  # one past PPO's positional parameters
         RSPPO(*[None] * (n_positional + 1))
+
+
+def test_rsreinforces_positional_parameters_are_on_policy_algorithms_in_its_order_and_beta_is_keyword_only():
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    from sb3_rsreinforce import RSReinforce
+
+    ours = [p.name for p in positional(RSReinforce)]
+    theirs = [p.name if p.name != "n_steps" else "n_episodes" for p in positional(OnPolicyAlgorithm)]
+    assert ours == [name for name in theirs if name in ours]  # the parent's order, some left out (gae_lambda: unused)
+    assert ours[:4] == ["self", "policy", "env", "learning_rate"]
+    for name in ("beta", "estimator", "baseline", "rescale_weights", "cvar_alpha"):
+        assert inspect.signature(RSReinforce).parameters[name].kind is inspect.Parameter.KEYWORD_ONLY
+    model = RSReinforce("MlpPolicy", "CartPole-v1", 3e-4, 4, 0.9)  # as A2C reads it: learning_rate third
+    assert (model.learning_rate, model.n_episodes, model.gamma, model.beta) == (3e-4, 4, 0.9, -0.01)

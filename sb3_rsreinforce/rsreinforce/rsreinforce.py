@@ -83,36 +83,13 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy). Its value head is trained only
         with ``baseline="value"``.
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral. It is the third
-        parameter, ahead of ``learning_rate``: RSReinforce subclasses SB3's ``OnPolicyAlgorithm``, not an algorithm
-        with a public signature to keep, and ``RSReinforce("MlpPolicy", env, -0.01)`` has meant beta since 0.1.0
-        (RSPPO, a subclass of PPO, keeps PPO's order and takes ``beta`` by keyword)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0);
         the progress is clipped at 0, since whole episodes overshoot ``total_timesteps``
     :param n_episodes: Number of complete episodes per gradient update, counted over all envs
     :param gamma: Discount factor, in [0, 1]
-    :param estimator: ``"reward_to_go"`` (default, the paper's Eq. 11: ``w_t = beta * exp(beta * R_t)``) or
-        ``"episode"`` (Eq. 15: every step weighted by ``beta * exp(beta * R(tau))``, ``R(tau)`` the discounted return
-        from t = 0; the unbiased gradient of ``J_beta``)
-    :param baseline: ``"beta"`` (default: the constant ``beta``, so the weights are centred,
-        ``w_t - beta = beta * expm1(beta * R_t)``; unbiased, and ``(w_t - beta) / beta^2 -> R_t`` as ``beta -> 0``),
-        ``None`` (no baseline: the paper's raw weights), ``"value"`` (a state-value baseline: SB3's value head,
-        fitted by MSE to the weights ``w_t`` and subtracted from them; a separate network through ``net_arch``) or a
-        float (a constant subtracted from every ``w_t``: ``beta=0.0, baseline=100.0`` is REINFORCE with the
-        constant baseline ``-1/beta`` of ``beta = -0.01``). With ``rescale_weights`` all of them are taken in the
-        rescaled weights' units. See "Defaults, and why" in the docs for the evidence behind the default.
-    :param vf_coef: Value function coefficient for the loss calculation (with ``baseline="value"``)
-    :param gamma_t_weighting: Multiply step t's term by ``gamma^t`` (Algorithm 1, line 8); off by default
-    :param loss_normalization: ``"step"`` (default: the mean over all steps of the batch) or ``"episode"`` (the mean
-        over each episode's steps, averaged over the episodes, as in the authors' code)
     :param ent_coef: Entropy coefficient for the loss calculation
+    :param vf_coef: Value function coefficient for the loss calculation (with ``baseline="value"``)
     :param max_grad_norm: The maximum value for the gradient clipping; None (default) does not clip
-    :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
-        the gradient's direction is unchanged and no finite beta or return overflows)
-    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
-        returns in the statistics window, in (0, 1]
-    :param episode_step_cap: An episode of the batch still running after this many steps raises a RuntimeError
-        (learning needs complete episodes: wrap endless environments in a TimeLimit)
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
         instead of action noise exploration (default: False)
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE
@@ -131,6 +108,29 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     :param device: Device (cpu, cuda, ...) on which the code should be run.
         Setting it to auto, the code will be run on the GPU if possible.
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    :param beta: Risk parameter, any finite real: < 0 risk-averse, > 0 risk-seeking, 0 risk-neutral. Keyword-only, as
+        are the options after it, as in every member: the parameters before it are SB3's, in ``OnPolicyAlgorithm``'s
+        order (``n_episodes``, the rollout's size, in the place of ``n_steps``), so ``RSReinforce("MlpPolicy", env,
+        3e-4)`` means ``learning_rate=3e-4``, as for A2C and PPO
+    :param estimator: ``"reward_to_go"`` (default, the paper's Eq. 11: ``w_t = beta * exp(beta * R_t)``) or
+        ``"episode"`` (Eq. 15: every step weighted by ``beta * exp(beta * R(tau))``, ``R(tau)`` the discounted return
+        from t = 0; the unbiased gradient of ``J_beta``)
+    :param baseline: ``"beta"`` (default: the constant ``beta``, so the weights are centred,
+        ``w_t - beta = beta * expm1(beta * R_t)``; unbiased, and ``(w_t - beta) / beta^2 -> R_t`` as ``beta -> 0``),
+        ``None`` (no baseline: the paper's raw weights), ``"value"`` (a state-value baseline: SB3's value head,
+        fitted by MSE to the weights ``w_t`` and subtracted from them; a separate network through ``net_arch``) or a
+        float (a constant subtracted from every ``w_t``: ``beta=0.0, baseline=100.0`` is REINFORCE with the
+        constant baseline ``-1/beta`` of ``beta = -0.01``). With ``rescale_weights`` all of them are taken in the
+        rescaled weights' units. See "Defaults, and why" in the docs for the evidence behind the default.
+    :param gamma_t_weighting: Multiply step t's term by ``gamma^t`` (Algorithm 1, line 8); off by default
+    :param loss_normalization: ``"step"`` (default: the mean over all steps of the batch) or ``"episode"`` (the mean
+        over each episode's steps, averaged over the episodes, as in the authors' code)
+    :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
+        the gradient's direction is unchanged and no finite beta or return overflows)
+    :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
+        returns in the statistics window, in (0, 1]
+    :param episode_step_cap: An episode of the batch still running after this many steps raises a RuntimeError
+        (learning needs complete episodes: wrap endless environments in a TimeLimit)
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -144,20 +144,12 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
         self,
         policy: str | type[ActorCriticPolicy],
         env: GymEnv | str,
-        beta: float = -0.01,
         learning_rate: float | Schedule = 0.01,
         n_episodes: int = 10,
         gamma: float = 0.99,
-        estimator: str = "reward_to_go",
-        baseline: str | float | None = "beta",
-        vf_coef: float = 0.5,
-        gamma_t_weighting: bool = False,
-        loss_normalization: str = "step",
         ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
         max_grad_norm: float | None = None,
-        rescale_weights: bool = False,
-        cvar_alpha: float = 0.1,
-        episode_step_cap: int = 100_000,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[EpisodeRolloutBuffer] | None = None,
@@ -169,6 +161,15 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
+        *,
+        beta: float = -0.01,
+        estimator: str = "reward_to_go",
+        baseline: str | float | None = "beta",
+        gamma_t_weighting: bool = False,
+        loss_normalization: str = "step",
+        rescale_weights: bool = False,
+        cvar_alpha: float = 0.1,
+        episode_step_cap: int = 100_000,
     ):
         # Validate before the base class builds the environment, so that bad input fails fast and clearly.
         beta = check_real("beta", beta)
