@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+import torch as th
 
 from sb3_rsreinforce.common.maths import ExponentialWeightError, exponential_weights, reward_to_go
 
@@ -95,3 +96,46 @@ def test_largest_float32_weight_is_accepted():
 def test_non_finite_returns_raise():
     with pytest.raises(ExponentialWeightError, match="non-finite"):
         exponential_weights(np.array([1.0, np.nan]), -0.1)
+
+
+def test_centred_weights_are_the_weights_less_the_baseline_over_their_largest_magnitude_by_hand():
+    from sb3_rsreinforce.common.maths import centred_weights
+
+    # b = beta: w - b = beta * expm1(beta R) = 0.5 (1 - exp(-R / 2)) at beta -0.5
+    weights, log_scale = centred_weights(np.array([0.0, 1.0, 2.0]), -0.5, -0.5)
+    by_hand = 0.5 * (1 - np.exp(-np.array([0.0, 1.0, 2.0]) / 2))
+    np.testing.assert_allclose(weights, by_hand / by_hand.max(), rtol=1e-12)
+    assert log_scale == pytest.approx(np.log(by_hand.max()))
+    # another constant: w - b = 0.5 exp(R / 2) - 2 at beta 0.5
+    weights, log_scale = centred_weights(np.array([-2.0, 1.0, 4.0]), 0.5, 2.0)
+    by_hand = 0.5 * np.exp(np.array([-2.0, 1.0, 4.0]) / 2) - 2.0
+    np.testing.assert_allclose(weights, by_hand / np.abs(by_hand).max(), rtol=1e-12)
+    # returns whose beta * R float32 cannot hold, either way: the centred weights stay in [-1, 1], not inf or NaN
+    for beta, returns in ((-0.01, np.array([2e4, 2.1e4])), (0.01, np.array([2e4, 2.1e4]))):
+        weights, _ = centred_weights(returns, beta, beta)
+        assert np.all(np.isfinite(weights)) and np.abs(weights).max() == 1.0
+    weights, _ = centred_weights(np.array([2e4, 2.1e4]), 0.01, 0.01)
+    assert weights[0] == pytest.approx(np.exp(-10.0), rel=1e-9)  # exp(beta (R - R_max)): the differences are kept
+    np.testing.assert_array_equal(centred_weights(np.zeros(3), -0.5, -0.5)[0], np.zeros(3))  # w = b everywhere
+    np.testing.assert_allclose(centred_weights(np.array([1.0, 3.0]), 0.0, 2.0)[0], [-1.0, 1.0])  # beta 0: R - b
+
+
+def test_rescaled_weights_with_the_default_baseline_train_on_huge_returns_and_say_when_the_baseline_swamps_them():
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_rsreinforce import RSReinforce
+
+    class Huge(gym.Wrapper):
+        def step(self, action):
+            observation, reward, terminated, truncated, info = self.env.step(action)
+            return observation, 1e4 * reward, terminated, truncated, info
+
+    env = make_vec_env("CartPole-v1", wrapper_class=Huge, seed=0)
+    with pytest.raises(ExponentialWeightError, match="Pass rescale_weights=True"):
+        RSReinforce("MlpPolicy", env, beta=-0.05, n_episodes=2, seed=0).learn(200)
+    model = RSReinforce("MlpPolicy", env, beta=-0.05, n_episodes=2, seed=0, rescale_weights=True)
+    with pytest.warns(UserWarning, match="the baseline swamps the differences"):
+        model.learn(200)
+    assert abs(model.logger.name_to_value["train/weight_mean"]) <= 1.0  # in the rescaled units, as the weights
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())

@@ -25,12 +25,12 @@ def hand_step_terms(rewards, lengths, beta, estimator, baseline, rescale_weights
         start += length
     returns = np.array(returns)
     weights = returns if beta == 0 else beta * np.exp(beta * returns)
-    scale = np.max(np.abs(weights)) if rescale_weights else 1.0
     if baseline == "beta":  # centred weights, by expm1 (beta * expm1(beta * R) / beta^2 -> R at beta == 0)
-        centred = returns if beta == 0 else beta * np.expm1(beta * returns)
-        return centred / scale, np.array(discounts), np.array(coefficients)
-    constant = baseline if isinstance(baseline, float) else 0.0
-    return (weights - constant) / scale, np.array(discounts), np.array(coefficients)
+        weights = returns if beta == 0 else beta * np.expm1(beta * returns)
+    else:
+        weights = weights - (baseline if isinstance(baseline, float) else 0.0)
+    scale = np.max(np.abs(weights)) if rescale_weights else 1.0  # of the weights less the constant baseline
+    return weights / scale, np.array(discounts), np.array(coefficients)
 
 
 class LossChecker(BaseCallback):

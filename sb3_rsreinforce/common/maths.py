@@ -92,6 +92,46 @@ def weight_log_scale(returns: np.ndarray, beta: float) -> float:
     return float(np.max(log_abs_weights(returns, beta)))
 
 
+def log_abs_expm1(x: np.ndarray) -> np.ndarray:
+    """``log |exp(x) - 1|`` without overflow or cancellation (``-inf`` at 0), float64."""
+    x = np.asarray(x, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        return np.where(x > 0, x + np.log(-np.expm1(-np.abs(x))), np.log(-np.expm1(-np.abs(x))))
+
+
+def centred_weights(returns: np.ndarray, beta: float, baseline: float) -> tuple[np.ndarray, float]:
+    """
+    The weights less a constant baseline, divided by their largest magnitude: ``(w - b) / max |w - b|`` with
+    ``w = beta * exp(beta * R)`` (``w = R`` at ``beta == 0``), in log space, so that neither ``w`` nor ``b`` in the
+    weights' units overflows. One positive factor per batch: the gradient's direction is that of ``w - b``. At the
+    centring baseline ``b = beta`` it is ``beta * expm1(beta * R)``, exact even where ``exp(beta * R)`` is near 1.
+
+    :param returns: returns ``R``, non-empty, finite
+    :param beta: risk parameter
+    :param baseline: the constant ``b``
+    :return: the rescaled centred weights, in ``[-1, 1]``, and ``log max |w - b|`` (0.0 when every one is 0)
+    """
+    returns = np.asarray(returns, dtype=np.float64)
+    if beta == 0:
+        centred = returns - baseline
+        largest = float(np.max(np.abs(centred)))
+        return (centred / largest, float(np.log(largest))) if largest > 0 else (centred, 0.0)
+    if baseline == beta:  # beta * expm1(beta R): its sign is sign(beta) * sign(beta R)
+        signs = np.sign(beta) * np.sign(beta * returns)
+        log_abs = np.log(abs(beta)) + log_abs_expm1(beta * returns)
+    else:
+        log_w = log_abs_weights(returns, beta)
+        shift = max(float(np.max(log_w)), float(np.log(abs(baseline))))
+        with np.errstate(under="ignore", divide="ignore"):
+            shifted = np.sign(beta) * np.exp(log_w - shift) - np.sign(baseline) * np.exp(np.log(abs(baseline)) - shift)
+            signs, log_abs = np.sign(shifted), shift + np.log(np.abs(shifted))
+    if not np.any(np.isfinite(log_abs)):
+        return np.zeros_like(returns), 0.0
+    log_scale = float(np.max(log_abs))
+    with np.errstate(under="ignore"):
+        return signs * np.exp(log_abs - log_scale), log_scale
+
+
 def exponential_weights(returns: np.ndarray, beta: float, rescale_weights: bool = False) -> np.ndarray:
     """
     The exponential transform of the returns that replaces the advantage.
@@ -210,8 +250,9 @@ def step_weights(
 
     ``weights = (w_t - baseline) / exp(log_scale)`` with ``w_t = beta * exp(beta * R)`` (``R = R_t`` for the
     paper's reward-to-go estimator, Eq. 11; ``R = R(tau)`` for the whole-episode estimator, Eq. 15) or ``w_t = R``
-    at ``beta == 0``. With ``rescale_weights``, ``exp(log_scale)`` is the batch's largest ``|w_t|`` (before the
-    baseline), so a constant baseline is taken in the weights' own units and divided by the same factor.
+    at ``beta == 0``. With ``rescale_weights``, ``exp(log_scale)`` is the batch's largest ``|w_t - baseline|``
+    (:func:`centred_weights`): the weights less a constant baseline, divided by one positive factor, so every weight
+    is in ``[-1, 1]`` and neither ``w_t`` nor the baseline overflows, however large ``|beta * R|``.
 
     :param rewards: rewards of the batch's steps, episodes one after the other
     :param episode_lengths: the episodes' lengths
@@ -226,12 +267,14 @@ def step_weights(
         returns = reward_to_go(rewards, lengths, gamma)
     else:  # Eq. 15
         returns = episode_returns(rewards, lengths, gamma)
-    weights = exponential_weights(returns, beta, rescale_weights=options.rescale_weights)
-    log_scale = weight_log_scale(returns, beta) if options.rescale_weights else 0.0
     baseline = options.constant_baseline(beta)
-    if baseline != 0:
-        with np.errstate(under="ignore"):
-            weights = weights - np.sign(baseline) * np.exp(np.log(abs(baseline)) - log_scale)
+    if options.rescale_weights and baseline != 0 and len(returns):  # (w - b) / max |w - b|, in log space
+        weights, log_scale = centred_weights(returns, beta, baseline)
+    else:
+        weights = exponential_weights(returns, beta, rescale_weights=options.rescale_weights)
+        log_scale = weight_log_scale(returns, beta) if options.rescale_weights and len(returns) else 0.0
+        if baseline != 0:
+            weights = weights - baseline
     ones = np.ones(len(returns))
     gamma_t_factors = gamma ** step_index(lengths).astype(np.float64) if options.gamma_t_weighting else ones
     return StepWeights(returns, weights, gamma_t_factors, loss_coefficients(lengths, options.loss_normalization), log_scale)

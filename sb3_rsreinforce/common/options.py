@@ -24,7 +24,7 @@ class WeightOptions:
     :param gamma_t_weighting: ``d_t = gamma^t`` (Algorithm 1, line 8) instead of 1
     :param loss_normalization: ``"step"`` (``c_t = 1/N``, the mean over the batch's ``N`` steps) or ``"episode"``
         (``c_t = 1/(E * T_e)``, the mean over each episode's steps, averaged over the ``E`` episodes)
-    :param rescale_weights: divide each batch's weights (and a constant baseline) by their largest magnitude
+    :param rescale_weights: divide each batch's weights less the constant baseline by their largest magnitude
     """
 
     estimator: str = "reward_to_go"

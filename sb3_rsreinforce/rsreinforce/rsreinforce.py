@@ -125,8 +125,8 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     :param gamma_t_weighting: Multiply step t's term by ``gamma^t`` (Algorithm 1, line 8); off by default
     :param loss_normalization: ``"step"`` (default: the mean over all steps of the batch) or ``"episode"`` (the mean
         over each episode's steps, averaged over the episodes, as in the authors' code)
-    :param rescale_weights: Divide each batch's weights by their largest magnitude (one positive factor per batch:
-        the gradient's direction is unchanged and no finite beta or return overflows)
+    :param rescale_weights: Divide each batch's weights, less the constant baseline, by their largest magnitude (one
+        positive factor per batch: the gradient's direction is unchanged and no finite beta or return overflows)
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the
         returns in the statistics window, in (0, 1]
     :param episode_step_cap: An episode of the batch still running after this many steps raises a RuntimeError
@@ -385,6 +385,15 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
 
         return True
 
+    def _remedy(self) -> str:
+        """What to change when the weights' loss or gradient leaves float32: the rescaling, unless it is on already."""
+        if self.weight_options.rescale_weights:
+            return "Use a smaller |beta|, scale the rewards, or lower the learning rate."
+        return (
+            "Pass rescale_weights=True, which divides each batch's weights by their largest magnitude, "
+            "or use a smaller |beta|."
+        )
+
     def train(self) -> None:
         """
         One gradient step on the batch of complete episodes in the rollout buffer:
@@ -395,6 +404,18 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
 
         batch = self.rollout_buffer.get()
+        if (
+            self.weight_options.rescale_weights
+            and self.weight_options.constant_baseline(self.beta) != 0
+            and np.ptp(batch.weights) == 0 < np.ptp(batch.returns)
+        ):
+            warnings.warn(
+                f"every weight of the batch is the same after the constant baseline (beta={self.beta}, "
+                f"max |beta * R| = {np.max(np.abs(self.beta * batch.returns)):.3g}): at this |beta * R| the baseline "
+                "swamps the differences between the episodes' exp(beta * R), and the update learns nothing from them. "
+                "baseline=None keeps them (rescaled, they lie in (0, 1]).",
+                stacklevel=2,
+            )
 
         def as_tensor(values: np.ndarray) -> th.Tensor:
             return th.as_tensor(values, dtype=th.float32, device=self.device)
@@ -425,8 +446,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
                 terms += f", value loss {value_loss.item():.6g}"
             raise ExponentialWeightError(
                 f"the loss is not finite (beta={self.beta}, max |w_t| = {np.max(np.abs(batch.weights)):.6g}, {terms}). "
-                "Pass rescale_weights=True, which divides each batch's weights by their largest magnitude, "
-                "or use a smaller |beta|."
+                f"{self._remedy()}"
             )
         self.policy.optimizer.zero_grad()
         loss.backward()
@@ -435,8 +455,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
             raise ExponentialWeightError(
                 f"the gradient's norm is {grad_norm:.6g} (beta={self.beta}, max |w_t| = {np.max(np.abs(batch.weights)):.6g}): "
                 "its square overflows float32, which would leave Adam's second moment infinite (no learning) or the "
-                "parameters NaN. Pass rescale_weights=True, which divides each batch's weights by their largest "
-                "magnitude, or use a smaller |beta|."
+                f"parameters NaN. {self._remedy()}"
             )
         if self.max_grad_norm is not None:
             th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
