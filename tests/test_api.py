@@ -320,3 +320,25 @@ def test_a_tensorboard_log_that_is_not_a_path_and_a_negative_budget_are_one_clea
     with pytest.raises(TypeError, match=r"total_timesteps must be a number of steps .* got '100'"):
         model.learn("100")  # type: ignore[arg-type]
     assert model.num_timesteps == 0 and model.learn(0).num_timesteps == 0
+
+
+def test_loading_a_file_another_algorithm_saved_names_both_in_one_line(tmp_path):
+    from stable_baselines3 import DQN, PPO
+
+    PPO("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "ppo")
+    RSPPO("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "rsppo")
+    RSReinforce("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "rsreinforce")
+    DQN("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "dqn")
+    for algorithm, file, writer in (
+        (RSReinforce, "ppo", "PPO"),
+        (RSReinforce, "rsppo", "RSPPO"),
+        (RSPPO, "rsreinforce", "RSReinforce"),
+        (RSPPO, "ppo", "PPO"),
+        (RSDQN, "dqn", "DQN"),  # it would load with beta -0.01, the default, which DQN never had
+    ):
+        with pytest.raises(TypeError) as info:
+            algorithm.load(tmp_path / file)
+        message = str(info.value)
+        assert message.startswith(f"{algorithm.__name__}.load: ") and f"was saved by {writer} (" in message
+        assert message.endswith(f"load it with {writer}.load") and len(message.splitlines()) == 1
+    assert RSPPO.load(tmp_path / "rsppo").beta == -0.01 and isinstance(RSReinforce.load(tmp_path / "rsreinforce"), RSReinforce)

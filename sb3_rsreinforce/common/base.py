@@ -42,6 +42,43 @@ def saved_policy_class(path: str | os.PathLike) -> type | None:
     return policy_class if isinstance(policy_class, type) else None
 
 
+def saved_data_keys(path: str | os.PathLike) -> set[str] | None:
+    """:return: the names of the attributes in a saved model's ``data`` entry, or None where it cannot be read"""
+    file = pathlib.Path(path)
+    if not file.is_file():
+        file = file.with_name(file.name + ".zip")
+    try:
+        with zipfile.ZipFile(file) as archive:
+            return set(json.loads(archive.read("data")))
+    except Exception:  # anything SB3's own load reports better
+        return None
+
+
+def saved_by(keys: set[str], policy_class: type) -> str:
+    """
+    Which algorithm wrote a saved model, from its policy class and the attributes it saved: every member of ours saves
+    ``beta``, SB3's algorithms do not; RSReinforce saves ``n_episodes``, RSPPO and PPO ``n_epochs``.
+
+    :param keys: :func:`saved_data_keys`
+    :param policy_class: :func:`saved_policy_class`
+    :return: the algorithm's name (``"TD3 or DDPG"`` where the file cannot tell them apart)
+    """
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.dqn.policies import DQNPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+
+    ours = "beta" in keys
+    if issubclass(policy_class, ActorCriticPolicy):
+        if "n_episodes" in keys:
+            return "RSReinforce"
+        return ("RSPPO" if ours else "PPO") if "n_epochs" in keys else ("RSA2C" if ours else "A2C")
+    if issubclass(policy_class, DQNPolicy):
+        return "RSDQN" if ours else "DQN"
+    if issubclass(policy_class, SACPolicy):
+        return "RSSAC" if ours else "SAC"
+    return "RSTD3 or RSDDPG" if ours else "TD3 or DDPG"
+
+
 class CheckedInputs(BaseAlgorithm):
     """
     Placed first in the bases of each of our algorithms: ``tensorboard_log`` checked at construction, ``learn``'s
@@ -95,16 +132,33 @@ class CheckedInputs(BaseAlgorithm):
         SB3's ``load``, after checking that ``path`` is a file and that it holds one of this algorithm's policies.
 
         :raises FileNotFoundError: naming ``path``, if neither it nor ``path + ".zip"`` is a file
-        :raises TypeError: naming the policy it holds, if that is another algorithm family's (a DQN file for RSSAC)
+        :raises TypeError: naming the policy it holds, if that is another algorithm family's (a DQN file for RSSAC), or
+            the algorithm that saved it, if that is not this one (a PPO or RSReinforce file for RSPPO, a DQN file for
+            RSDQN: ``beta`` would silently be the default)
         """
         check_model_path(path)
         if isinstance(path, (str, os.PathLike)) and not (custom_objects or {}).get("policy_class"):
             saved = saved_policy_class(path)
-            accepted = tuple(cls.policy_aliases.values())
+            # each of our policies, and the SB3 policy it extends (RSDQNPolicy: DQNPolicy, which older RSDQN files hold)
+            accepted = tuple(
+                {
+                    candidate
+                    for policy in cls.policy_aliases.values()
+                    for candidate in (policy, next(c for c in policy.__mro__ if c.__module__.startswith("stable_baselines3")))
+                }
+            )
             if saved is not None and accepted and not issubclass(saved, accepted):
                 names = ", ".join(sorted({policy.__name__ for policy in accepted}))
                 raise TypeError(
                     f"{cls.__name__}.load: {str(path)!r} holds a {saved.__name__} ({saved.__module__}), not a policy of "
                     f"{cls.__name__} ({names}): load it with the algorithm that saved it"
+                )
+            keys = saved_data_keys(path)
+            writer = saved_by(keys, saved) if keys is not None and saved is not None else None
+            if writer is not None and cls.__name__ not in writer.split(" or "):
+                hint = "a risk-neutral model, with no beta" if "beta" not in (keys or ()) else "another algorithm's"
+                raise TypeError(
+                    f"{cls.__name__}.load: {str(path)!r} was saved by {writer} ({hint}), not by {cls.__name__}: "
+                    f"load it with {writer.split(' or ')[0]}.load"
                 )
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
