@@ -181,13 +181,20 @@ def test_weights_whose_square_overflows_raise_a_clear_error_not_a_nan(baseline, 
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
-def test_vecnormalize_reward_normalisation_is_warned_about():
-    env = VecNormalize(make_vec_env("CartPole-v1", n_envs=2), norm_obs=True, norm_reward=True)
-    with pytest.warns(UserWarning, match="norm_reward"):
-        RSReinforce("MlpPolicy", env, n_episodes=2)
+@pytest.mark.parametrize("algorithm", ["RSReinforce", "RSPPO", "RSDQN", "RSSAC", "RSTD3", "RSDDPG"])
+def test_vecnormalize_reward_normalisation_is_warned_about_by_every_member(algorithm):
+    import sb3_rsreinforce
+
+    cls = getattr(sb3_rsreinforce, algorithm)
+    env_id = "Pendulum-v1" if algorithm in ("RSSAC", "RSTD3", "RSDDPG") else "CartPole-v1"
+    kwargs = {"n_episodes": 2} if algorithm == "RSReinforce" else {}
+    env = VecNormalize(make_vec_env(env_id, n_envs=2), norm_obs=True, norm_reward=True)
+    with pytest.warns(UserWarning, match=rf"norm_reward.*Use norm_reward=False with {algorithm}\."):
+        cls("MlpPolicy", env, **kwargs)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # observation normalisation alone is fine
-        RSReinforce("MlpPolicy", VecNormalize(make_vec_env("CartPole-v1", n_envs=2), norm_reward=False), n_episodes=2)
+        warnings.simplefilter("error")  # observation normalisation alone is fine, and so is beta = 0 (the parent)
+        cls("MlpPolicy", VecNormalize(make_vec_env(env_id, n_envs=2), norm_reward=False), **kwargs)
+        cls("MlpPolicy", VecNormalize(make_vec_env(env_id, n_envs=2), norm_reward=True), beta=0.0, **kwargs)
 
 
 def test_n_episodes_not_a_multiple_of_n_envs_is_warned_about():

@@ -6,6 +6,7 @@ that is not a path, a negative ``learn`` budget).
 
 import io
 import json
+import warnings
 import numbers
 import os
 import pathlib
@@ -17,7 +18,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 
-from sb3_rsreinforce.common.checks import check_model_path, check_tensorboard_log
+from sb3_rsreinforce.common.checks import (
+    check_model_path,
+    check_policy_observations,
+    check_real,
+    check_tail_fraction,
+    check_tensorboard_log,
+)
 
 SelfCheckedInputs = TypeVar("SelfCheckedInputs", bound="CheckedInputs")
 
@@ -79,6 +86,19 @@ def saved_by(keys: set[str], policy_class: type) -> str:
     return "RSTD3 or RSDDPG" if ours else "TD3 or DDPG"
 
 
+def warn_about_reward_normalization(model: BaseAlgorithm) -> None:
+    """A warning where ``VecNormalize(norm_reward=True)`` wraps the env of a member at ``beta != 0``."""
+    normalize = model._vec_normalize_env
+    if normalize is not None and normalize.norm_reward and getattr(model, "beta", 0) != 0:
+        name = type(model).__name__
+        warnings.warn(
+            "VecNormalize(norm_reward=True) rescales the rewards, which changes what beta means in the exponential "
+            f"(beta times a return or a TD error, in reward units). Use norm_reward=False with {name}.",
+            UserWarning,
+            stacklevel=4,
+        )
+
+
 class CheckedInputs(BaseAlgorithm):
     """
     Placed first in the bases of each of our algorithms: ``tensorboard_log`` checked at construction, ``learn``'s
@@ -86,15 +106,34 @@ class CheckedInputs(BaseAlgorithm):
     in one line.
     """
 
+    beta: float
+    cvar_alpha: float
+
+    def _check_risk_parameters(self, beta: Any, cvar_alpha: Any, gamma: Any) -> float:
+        """
+        What every member's ``__init__`` checks first, before SB3 builds anything: sets ``beta`` and ``cvar_alpha``.
+
+        :return: ``gamma``, checked, for the parent's ``__init__``
+        :raises TypeError: a parameter that is not a real number
+        :raises ValueError: ``beta`` not finite, ``cvar_alpha`` outside (0, 1], ``gamma`` outside [0, 1]
+        """
+        self.beta = check_real("beta", beta)
+        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
+        return check_real("gamma", gamma, 0.0, 1.0)
+
     def _setup_model(self) -> None:
         """
-        SB3's ``_setup_model`` (at construction, and on ``load``), after checking ``tensorboard_log`` (RSReinforce,
-        whose ``_setup_model`` is its own, checks it there).
+        SB3's ``_setup_model`` (at construction, and on ``load``), after checking ``tensorboard_log`` and that a CNN
+        policy is given images, and then a warning where the rewards are normalised (RSReinforce, whose
+        ``_setup_model`` is its own, does the same there).
 
         :raises TypeError: ``tensorboard_log`` is neither None nor a path (SB3 would fail deep inside ``learn``)
+        :raises ValueError: a NatureCNN policy on observations that are not images
         """
         check_tensorboard_log(self.tensorboard_log)
+        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
         super()._setup_model()  # type: ignore[safe-super]  # the SB3 parent after us in the bases defines it
+        warn_about_reward_normalization(self)
 
     def _setup_learn(
         self,

@@ -11,7 +11,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, ReplayB
 from stable_baselines3.dqn.policies import DQNPolicy
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
+from sb3_rsreinforce.common.checks import check_bool
 from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning
 from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
@@ -130,11 +130,9 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
-        self.beta = check_real("beta", beta)
+        gamma = self._check_risk_parameters(beta, cvar_alpha, gamma)
         self.double_q = check_bool("double_q", double_q)
         self.critic_options = CriticOptions.of(critic_options)
-        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
-        gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
             policy,
             env,
@@ -165,7 +163,6 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         )
 
     def _setup_model(self) -> None:
-        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
         if self.critic_options.precondition and self.beta != 0:  # nothing more drawn at beta == 0: DQN seed for seed
             if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, RSDQNPolicy)):
                 raise ValueError(

@@ -14,7 +14,7 @@ from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import check_bool, check_policy_observations, check_real, check_tail_fraction
+from sb3_rsreinforce.common.checks import check_bool, check_real
 from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
@@ -146,12 +146,10 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
         minibatch_rescaling: bool = False,
         cvar_alpha: float = 0.1,
     ):
-        self.beta = check_real("beta", beta)
+        gamma = self._check_risk_parameters(beta, cvar_alpha, gamma)
         self.tilting_weight = check_bool("tilting_weight", tilting_weight)
         self.minibatch_rescaling = check_bool("minibatch_rescaling", minibatch_rescaling)
         self._td_sums: np.ndarray | None = None  # per env: the sum of TD errors of its running episode so far
-        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
-        gamma = check_real("gamma", gamma, 0.0, 1.0)
         gae_lambda = check_real("gae_lambda", gae_lambda, 0.0, 1.0)
         super().__init__(
             policy,
@@ -181,10 +179,6 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
             device=device,
             _init_setup_model=_init_setup_model,
         )
-
-    def _setup_model(self) -> None:
-        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
-        super()._setup_model()
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int

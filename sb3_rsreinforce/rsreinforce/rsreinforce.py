@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_rsreinforce.common.base import CheckedInputs
+from sb3_rsreinforce.common.base import CheckedInputs, warn_about_reward_normalization
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
 from sb3_rsreinforce.common.checks import (
     check_bool,
@@ -250,13 +250,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
                 UserWarning,
                 stacklevel=4,
             )
-        if self._vec_normalize_env is not None and self._vec_normalize_env.norm_reward:
-            warnings.warn(
-                "VecNormalize(norm_reward=True) rescales the rewards, which changes what beta means in exp(beta * R). "
-                "Use norm_reward=False with RSReinforce.",
-                UserWarning,
-                stacklevel=4,
-            )
+        warn_about_reward_normalization(self)
 
     def _setup_model(self) -> None:
         check_tensorboard_log(self.tensorboard_log)

@@ -13,7 +13,6 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, SACPolicy
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
@@ -131,10 +130,8 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
         critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
-        self.beta = check_real("beta", beta)
+        gamma = self._check_risk_parameters(beta, cvar_alpha, gamma)
         self.critic_options = CriticOptions.of(critic_options, discrete=False)
-        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
-        gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
             policy,
             env,
@@ -165,10 +162,6 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
             device=device,
             _init_setup_model=_init_setup_model,
         )
-
-    def _setup_model(self) -> None:
-        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
-        super()._setup_model()
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """

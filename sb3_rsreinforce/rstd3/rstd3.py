@@ -13,7 +13,6 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TD3Policy
 
 from sb3_rsreinforce.common.base import CheckedInputs
-from sb3_rsreinforce.common.checks import check_policy_observations, check_real, check_tail_fraction
 from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
@@ -121,10 +120,8 @@ class RSTD3(CheckedInputs, RiskLogging, TD3):
         critic_options: CriticOptions | dict[str, Any] | None = None,
         cvar_alpha: float = 0.1,
     ) -> None:
-        self.beta = check_real("beta", beta)
+        gamma = self._check_risk_parameters(beta, cvar_alpha, gamma)
         self.critic_options = CriticOptions.of(critic_options, discrete=False)
-        self.cvar_alpha = check_tail_fraction("cvar_alpha", cvar_alpha)
-        gamma = check_real("gamma", gamma, 0.0, 1.0)
         super().__init__(
             policy,
             env,
@@ -152,10 +149,6 @@ class RSTD3(CheckedInputs, RiskLogging, TD3):
             device=device,
             _init_setup_model=_init_setup_model,
         )
-
-    def _setup_model(self) -> None:
-        check_policy_observations(self.policy_class, self.observation_space, self.policy_kwargs)
-        super()._setup_model()
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """
