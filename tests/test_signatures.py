@@ -59,3 +59,14 @@ def test_rsreinforces_positional_parameters_are_on_policy_algorithms_in_its_orde
         assert inspect.signature(RSReinforce).parameters[name].kind is inspect.Parameter.KEYWORD_ONLY
     model = RSReinforce("MlpPolicy", "CartPole-v1", 3e-4, 4, 0.9)  # as A2C reads it: learning_rate third
     assert (model.learning_rate, model.n_episodes, model.gamma, model.beta) == (3e-4, 4, 0.9, -0.01)
+
+
+@pytest.mark.parametrize("name", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg"])
+def test_each_algorithm_uses_and_re_exports_its_own_policies(name):
+    import importlib
+
+    package = importlib.import_module(f"sb3_rsreinforce.{name}")
+    policies = importlib.import_module(f"sb3_rsreinforce.{name}.policies")
+    algorithm = next(getattr(package, attr) for attr in package.__all__ if attr.lower() == name)
+    for alias in ("MlpPolicy", "CnnPolicy", "MultiInputPolicy"):
+        assert algorithm.policy_aliases[alias] is getattr(policies, alias) is getattr(package, alias), alias

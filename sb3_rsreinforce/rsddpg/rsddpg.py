@@ -1,14 +1,16 @@
 """RSDDPG: DDPG for the entropic criterion, as SB3's DDPG is TD3 without its tricks."""
 
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.td3.policies import TD3Policy
 
 from sb3_rsreinforce.common.options import CriticOptions
+from sb3_rsreinforce.rsddpg.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_rsreinforce.rstd3.rstd3 import RSTD3
 
 SelfRSDDPG = TypeVar("SelfRSDDPG", bound="RSDDPG")
@@ -61,6 +63,12 @@ class RSDDPG(RSTD3):
     :param cvar_alpha: Tail fraction of ``rollout/ep_rew_cvar``, the mean of the worst ``cvar_alpha`` of the returns
         in the statistics window, in (0, 1]
     """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
 
     def __init__(
         self,

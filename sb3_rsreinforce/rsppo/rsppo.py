@@ -8,11 +8,12 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_rsreinforce.rsppo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool, check_real
 from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
@@ -107,9 +108,9 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": ActorCriticPolicy,
-        "CnnPolicy": ActorCriticCnnPolicy,
-        "MultiInputPolicy": MultiInputActorCriticPolicy,
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
     }
 
     def __init__(

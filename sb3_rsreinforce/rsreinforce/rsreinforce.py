@@ -7,11 +7,12 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.policies import ActorCriticCnnPolicy, ActorCriticPolicy, BasePolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_rsreinforce.rsreinforce.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_rsreinforce.common.base import CheckedInputs, warn_about_reward_normalization
 from sb3_rsreinforce.common.buffers import EpisodeRolloutBuffer
 from sb3_rsreinforce.common.checks import (
@@ -134,9 +135,9 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": ActorCriticPolicy,
-        "CnnPolicy": ActorCriticCnnPolicy,
-        "MultiInputPolicy": MultiInputActorCriticPolicy,
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
     }
     rollout_buffer: EpisodeRolloutBuffer  # type: ignore[assignment]
 

@@ -1,4 +1,5 @@
-# This file is here just to define MlpPolicy/CnnPolicy/MultiInputPolicy that work for RSSAC: SAC's own
+"""RSSAC's policies, its parent's own (as sb3-contrib's algorithms keep theirs): imported by the algorithm and re-exported."""
+
 from stable_baselines3.sac.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 __all__ = ["CnnPolicy", "MlpPolicy", "MultiInputPolicy"]

@@ -1,4 +1,5 @@
-# This file is here just to define MlpPolicy/CnnPolicy/MultiInputPolicy that work for RSTD3: TD3's own
+"""RSTD3's policies, its parent's own (as sb3-contrib's algorithms keep theirs): imported by the algorithm and re-exported."""
+
 from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 __all__ = ["CnnPolicy", "MlpPolicy", "MultiInputPolicy"]

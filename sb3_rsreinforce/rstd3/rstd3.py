@@ -10,8 +10,9 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.td3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TD3Policy
+from stable_baselines3.td3.policies import TD3Policy
 
+from sb3_rsreinforce.rstd3.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
