@@ -12,7 +12,6 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.viewcode",
-    "sphinx.ext.mathjax",
     "sphinx_copybutton",  # a copy button on every code block, as SB3's docs have
 ]
 source_suffix = {".md": "markdown"}
@@ -20,7 +19,9 @@ root_doc = "index"
 # results/ holds the reproduction's own outputs (summary.md is a generated table, linked from the guide).
 exclude_patterns = ["_build", "results/*.md", "results/*/*.md", "results/*/*/*.md"]
 
-myst_enable_extensions = ["colon_fence", "dollarmath"]
+# No math extension: the pages write their formulas as code, and a "$" is a dollar ("$50 ... $/share"). Nor does any
+# page load a script from elsewhere (MathJax came from a CDN): the site reads offline (.ci/run checks it).
+myst_enable_extensions = ["colon_fence"]
 myst_heading_anchors = 3  # "[text](page.md#a-heading)" links, checked by the build
 
 autodoc_member_order = "bysource"

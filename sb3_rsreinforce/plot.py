@@ -63,8 +63,11 @@ def run_beta(name: str, scalars: dict[str, tuple[list[int], list[float]]]) -> fl
 
 
 def weight_units(beta: float | None) -> str:
-    """What a run's weight panel measures: at beta = 0 the weights are the returns themselves (REINFORCE)."""
-    return "return" if beta == 0 else "beta * exp(beta * R)"
+    """
+    What a run's weight panel measures: the weights less the constant baseline, which RSReinforce logs (by default
+    ``beta * expm1(beta * R)``, the centred weights; at beta = 0 the returns themselves, REINFORCE's).
+    """
+    return "return less the baseline" if beta == 0 else "beta * exp(beta * R) less the baseline"
 
 
 def draw_returns(axis: Any, name: str, scalars: dict[str, tuple[list[int], list[float]]]) -> None:

@@ -137,3 +137,17 @@ def test_the_zoo_command_trains_from_the_installed_wheel(fresh_install, tmp_path
     # The shipped YAML, read from the installed package data (not from this checkout).
     assert f"{venv}" in result.stdout and "zoo_configs/rsreinforce.yml" in result.stdout
     assert (tmp_path / "logs" / "rsreinforce" / "CartPole-v1_1" / "CartPole-v1.zip").stat().st_size > 1000
+
+
+def test_the_declared_floors_are_the_ones_ci_installs():
+    import re
+
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    declared = {
+        name.lower().replace("_", "-"): version
+        for name, version in re.findall(r'"([A-Za-z0-9_.-]+)(?:\[[^\]]*\])?>=([0-9.]+)', pyproject)
+    }
+    pins = [line.split("==") for line in (ROOT / ".ci" / "floors.txt").read_text().splitlines() if "==" in line and not line.startswith("#")]
+    assert {name.lower().replace("_", "-"): version for name, version in pins} == {
+        name: declared[name] for name in ("stable-baselines3", "rl-zoo3", "gymnasium", "numpy", "tensorboard")
+    }

@@ -84,13 +84,18 @@ def test_risk_layout_and_hparams_are_in_the_run(log_dir):
     assert len(config) == 1  # written once per run
     layout = layout_pb2.Layout.FromString(config[0].tensor_proto.string_val[0])
     (category,) = layout.category
-    assert category.title == "Risk" and len(category.chart) == 2
+    assert category.title == "Risk" and len(category.chart) == 3
     returns_chart = list(category.chart[0].multiline.tag)
     assert returns_chart == [
         "rollout/ep_rew_mean",
         "rollout/ep_rew_certainty_equiv",
         "rollout/ep_rew_cvar",
         "rollout/ep_rew_min",
+    ]
+    # the weights and their effective sample size (episodes) on charts of their own: their units differ
+    assert [list(chart.multiline.tag) for chart in category.chart[1:]] == [
+        ["train/weight_mean", "train/weight_std"],
+        ["train/weight_ess"],
     ]
 
     hparams = events.PluginTagToContent("hparams")
@@ -193,6 +198,7 @@ def test_plot_sorts_runs_by_beta_shares_y_only_within_a_beta_and_draws_only_the_
     assert not any(shared.joined(weights[i], weights[j]) for i, j in ((1, 2), (2, 4), (4, 5), (2, 5)))  # betas apart
     assert all(returns[0].get_shared_y_axes().joined(returns[0], axis) for axis in returns[1:])
     assert weights[5].get_ylim()[1] < 0.01 and weights[4].get_ylim()[0] > 50  # neither flattened against the other
-    assert "(return)" in weights[4].get_ylabel() and "beta * exp" in weights[2].get_ylabel()
+    assert "(return less the baseline)" in weights[4].get_ylabel()
+    assert "beta * exp(beta * R) less the baseline" in weights[2].get_ylabel()
     alone, _ = plot.risk_figure(tmp_path, share_y=False)
     assert not alone.axes[2].get_shared_y_axes().joined(alone.axes[2], alone.axes[4])

@@ -1,5 +1,5 @@
 """
-What every algorithm of the package (RSReinforce, RSPPO, RSDQN, RSSAC) adds to SB3's logger: risk statistics of the
+What every algorithm of the package adds to SB3's logger: risk statistics of the
 returns, and, once per TensorBoard run, the "Risk" custom-scalars layout and the run's HParams.
 """
 
@@ -20,13 +20,12 @@ RISK_LAYOUT = {
             "Multiline",
             ["rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "rollout/ep_rew_min"],
         ],
-        "Weights: mean, std, effective sample size": [
-            "Multiline",
-            ["train/weight_mean", "train/weight_std", "train/weight_ess"],
-        ],
+        "Weights (less the baseline): mean, std": ["Multiline", ["train/weight_mean", "train/weight_std"]],
+        "Weights: effective sample size (episodes)": ["Multiline", ["train/weight_ess"]],
     }
 }
-"""TensorBoard custom-scalars layout written once per run (the "Risk" category)."""
+"""TensorBoard custom-scalars layout written once per run (the "Risk" category): one chart per unit, so the effective
+sample size (episodes, up to ``n_episodes``) has an axis of its own beside the weights (their units)."""
 
 HPARAM_METRICS = ("rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv")
 """Scalar tags whose last value TensorBoard's HParams tab shows per run."""
