@@ -6,7 +6,7 @@ J_beta = E[beta * exp(beta * R(tau))] (autograd through the exact expectation, S
 compared with each estimator's exact expectation (cosine similarity, and the ratio of norms: the paper claims
 only proportionality, and Adam removes a constant scale) and its exact variance per
 batch of 10 episodes (trace of the covariance, divided by |grad J|^2 so that betas compare). The weights come from
-the algorithm's own code (``sb3_rsreinforce.common.maths.step_weights``). The policy is the tabular softmax at
+the algorithm's own code (``sb3_rsreinforce.common.weights.step_weights``). The policy is the tabular softmax at
 ``tiny_mdp.POLICY_WEIGHT``, ``POLICY_BIAS``; gamma = 0.9.
 
     python benchmarks/estimators.py            # Markdown tables

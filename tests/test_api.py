@@ -13,7 +13,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, CnnPolicy, MlpPolicy, MultiInputPolicy, RSReinforce, __version__
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from tests.envs import CueEnv, KnownRewardEnv, OneStepEnv
 
 

@@ -23,7 +23,7 @@ from sb3_rsreinforce.common.entropic import (
     td_sums_before,
     tilting_weights,
 )
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.common.risk import certainty_equivalent
 from tests import tiny_mdp
 from tests.tiny_mdp import HIGH, HORIZON, NEXT_IS_1, REWARDS, START, TinyMDPEnv

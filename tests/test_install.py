@@ -147,7 +147,8 @@ def test_the_declared_floors_are_the_ones_ci_installs():
         name.lower().replace("_", "-"): version
         for name, version in re.findall(r'"([A-Za-z0-9_.-]+)(?:\[[^\]]*\])?>=([0-9.]+)', pyproject)
     }
-    pins = [line.split("==") for line in (ROOT / ".ci" / "floors.txt").read_text().splitlines() if "==" in line and not line.startswith("#")]
+    lines = (ROOT / ".ci" / "floors.txt").read_text().splitlines()
+    pins = [line.split("==") for line in lines if "==" in line and not line.startswith("#")]
     assert {name.lower().replace("_", "-"): version for name, version in pins} == {
         name: declared[name] for name in ("stable-baselines3", "rl-zoo3", "gymnasium", "numpy", "tensorboard")
     }

@@ -14,7 +14,8 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_rsreinforce import RSDQN
 from sb3_rsreinforce.common import entropic
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common import reference as tabular
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.envs import RiskyChoiceEnv, SlipperyGridEnv, grid_dp
 
@@ -56,7 +57,7 @@ def one_step_gamble() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @pytest.mark.parametrize("beta", [-1.0, -0.1, 0.5])
 def test_linex_q_iteration_of_a_one_step_gamble_gives_its_certainty_equivalents_by_hand(beta):
     probabilities, rewards, terminal = one_step_gamble()
-    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0)
+    q = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0)
     assert q[0, 0] == pytest.approx(1.0, abs=1e-8)
     assert q[0, 1] == pytest.approx(math.log(0.5 + 0.5 * math.exp(2.4 * beta)) / beta, abs=1e-8)
 
@@ -65,7 +66,7 @@ def entropic_optimum(model: tuple[np.ndarray, np.ndarray, np.ndarray], beta: flo
     """The (soft, with alpha > 0) entropic Bellman optimality operator, iterated to its fixed point."""
     optimum = np.zeros(model[0].shape[:2])
     for _ in range(10_000):
-        optimum, previous = entropic.entropic_q_backup(*model, optimum, beta, gamma, alpha), optimum
+        optimum, previous = tabular.entropic_q_backup(*model, optimum, beta, gamma, alpha), optimum
         if np.max(np.abs(optimum - previous)) < 1e-12:
             return optimum
     raise AssertionError("the backup did not converge")
@@ -76,13 +77,13 @@ def entropic_optimum(model: tuple[np.ndarray, np.ndarray, np.ndarray], beta: flo
 def test_linex_q_iteration_converges_to_the_entropic_optimum_of_the_grid(beta, gamma):
     env = SlipperyGridEnv()
     probabilities, rewards, terminal = model = grid_dp.model(env)
-    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, gamma)
+    q = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, gamma)
     optimum = entropic_optimum(model, beta, gamma)
     np.testing.assert_allclose(q, optimum, atol=1e-6)
     # the critic's expected LinEx gradient vanishes at the optimum, and not elsewhere
     for shift, largest in ((0.0, 1e-9), (0.1, None)):
-        targets = entropic.q_targets(rewards, terminal, optimum + shift, gamma)
-        step, _ = entropic.expected_linex_step(targets, probabilities, optimum + shift, beta)
+        targets = tabular.q_targets(rewards, terminal, optimum + shift, gamma)
+        step, _ = tabular.expected_linex_step(targets, probabilities, optimum + shift, beta)
         assert np.max(np.abs(step)) < largest if largest else np.max(np.abs(step)) > 0.05
     if gamma == 1.0:  # V* is what the grid's own DP solves
         values, _ = grid_dp.solve(env, beta)
@@ -110,7 +111,7 @@ def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_mov
     # is 3.6, and the capped fixed point's state values are up to 6.23 higher (less averse) than the entropic ones.
     probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
     optimum = entropic_optimum(model, beta, 1.0)
-    capped = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, max_exponent=3.0)
+    capped = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, max_exponent=3.0)
     shift = np.abs(capped.max(axis=1) - optimum.max(axis=1))[~terminal].max()
     assert shift == pytest.approx(moved, abs=0.01)
 
@@ -148,7 +149,7 @@ def tabular_remedy(
     for step in range(20_000):
         if step % 5 == 0:
             anchors = q.copy()
-        z = beta * (entropic.q_targets(rewards, terminal, anchors, 1.0) - q[:, :, None])
+        z = beta * (tabular.q_targets(rewards, terminal, anchors, 1.0) - q[:, :, None])
         rough = np.sum(probabilities * z, axis=2)
         exact = np.log(np.sum(probabilities * np.exp(z), axis=2))
         log_partition = exact if estimate == "exact" else rough
@@ -405,7 +406,7 @@ def test_a_gradient_whose_square_overflows_float32_is_a_clear_error_not_a_nan():
 
 
 def test_the_gradient_norm_is_float32s_below_its_overflow_and_float64s_past_it():
-    from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, checked_critic_gradient_norm, gradient_norm
+    from sb3_rsreinforce.common.torch_utils import LARGEST_GRADIENT_NORM, checked_critic_gradient_norm, gradient_norm
 
     small, large = th.nn.Parameter(th.zeros(3)), th.nn.Parameter(th.zeros(4))
     small.grad, large.grad = th.tensor([3.0, 4.0, 0.0]), th.full((4,), 1e30)

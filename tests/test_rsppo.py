@@ -15,7 +15,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from sb3_rsreinforce import RSPPO
 from sb3_rsreinforce.common.entropic import critic_loss, linex_loss
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.rsppo.rsppo import actor_parameters
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 

@@ -13,7 +13,8 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSSAC
 from sb3_rsreinforce.common import entropic
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common import reference as tabular
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.envs import GaussianChoiceEnv, SlipperyGridEnv, grid_dp
 from tests.soft_mdp import actor_comparison
 from tests.test_rsdqn import entropic_optimum, one_step_gamble
@@ -45,26 +46,26 @@ def test_sacs_positional_call_means_the_same_for_rssac():
 def test_soft_values_by_hand_and_the_boltzmann_policy_is_best_when_risk_averse():
     q = np.array([[1.0, 0.0], [2.0, 2.0]])
     alpha = 0.5
-    np.testing.assert_allclose(entropic.soft_maximum(q, alpha), [0.5 * math.log(math.exp(2) + 1), 2 + 0.5 * math.log(2)])
-    np.testing.assert_array_equal(entropic.soft_maximum(q, 0.0), [1.0, 2.0])
-    policy = entropic.boltzmann_policy(q, alpha)
+    np.testing.assert_allclose(tabular.soft_maximum(q, alpha), [0.5 * math.log(math.exp(2) + 1), 2 + 0.5 * math.log(2)])
+    np.testing.assert_array_equal(tabular.soft_maximum(q, 0.0), [1.0, 2.0])
+    policy = tabular.boltzmann_policy(q, alpha)
     np.testing.assert_allclose(policy[0], [math.exp(2) / (math.exp(2) + 1), 1 / (math.exp(2) + 1)])
     for beta in (-2.0, -0.3, 0.0, 0.3, 2.0):  # Q - alpha log pi is the same for every action: no risk left
-        np.testing.assert_allclose(entropic.soft_state_value(q, policy, alpha, beta), entropic.soft_maximum(q, alpha))
+        np.testing.assert_allclose(entropic.soft_state_value(q, policy, alpha, beta), tabular.soft_maximum(q, alpha))
     # By hand: pi = (0.5, 0.5) in state 0 at beta = -1: -log(0.5 e^-(1 + 0.5 log 2) + 0.5 e^-(0.5 log 2))
     by_hand = -math.log(0.5 * math.exp(-(1 + 0.5 * math.log(2))) + 0.5 * math.exp(-0.5 * math.log(2)))
     assert entropic.soft_state_value(q, np.full((2, 2), 0.5), alpha, -1.0)[0] == pytest.approx(by_hand)
     others = np.random.default_rng(0).dirichlet(np.ones(2), size=(200, 2))
     for beta in (-2.0, -0.3, 0.0):
         values = np.array([entropic.soft_state_value(q, other, alpha, beta) for other in others])
-        assert (values <= entropic.soft_maximum(q, alpha) + 1e-12).all()
-        assert (values < entropic.soft_maximum(q, alpha) - 1e-3).mean() > 0.9
+        assert (values <= tabular.soft_maximum(q, alpha) + 1e-12).all()
+        assert (values < tabular.soft_maximum(q, alpha) - 1e-3).mean() > 0.9
 
 
 @pytest.mark.parametrize("beta", [-1.0, 0.5])
 def test_the_soft_linex_iteration_of_a_one_step_gamble_gives_its_certainty_equivalents_by_hand(beta):
     probabilities, rewards, terminal = one_step_gamble()
-    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, alpha=0.3)
+    q = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, alpha=0.3)
     assert q[0, 0] == pytest.approx(1.0, abs=1e-8)  # the next state is terminal: no next action, no bonus
     assert q[0, 1] == pytest.approx(math.log(0.5 + 0.5 * math.exp(2.4 * beta)) / beta, abs=1e-8)
 
@@ -74,12 +75,12 @@ def test_the_soft_linex_iteration_of_a_one_step_gamble_gives_its_certainty_equiv
 def test_the_soft_linex_iteration_with_the_next_action_inside_converges_to_the_soft_entropic_optimum(beta, gamma):
     probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
     alpha = 0.3
-    q = entropic.linex_q_iteration(probabilities, rewards, terminal, beta, gamma, alpha=alpha)
+    q = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, gamma, alpha=alpha)
     optimum = entropic_optimum(model, beta, gamma, alpha)
     np.testing.assert_allclose(q, optimum, atol=1e-6)
     for shift, moved in ((0.0, False), (0.1, True)):  # the expected LinEx gradient vanishes there, and not elsewhere
-        targets, weights = entropic.sampled_action_targets(probabilities, rewards, terminal, optimum + shift, gamma, alpha)
-        step, _ = entropic.expected_linex_step(targets, weights, optimum + shift, beta)
+        targets, weights = tabular.sampled_action_targets(probabilities, rewards, terminal, optimum + shift, gamma, alpha)
+        step, _ = tabular.expected_linex_step(targets, weights, optimum + shift, beta)
         assert (np.max(np.abs(step)) > 0.05) if moved else (np.max(np.abs(step)) < 1e-9)
     hard = entropic_optimum(model, beta, gamma)
     assert np.all(optimum >= hard - 1e-9) and np.max(optimum - hard) > 0.05  # the entropy bonus is worth something

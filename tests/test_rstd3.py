@@ -10,7 +10,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSTD3
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.envs import GaussianChoiceEnv
 
 SMALL = {

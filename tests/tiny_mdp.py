@@ -16,7 +16,7 @@ import torch as th
 from gymnasium import Env, spaces
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-from sb3_rsreinforce.common.maths import step_weights
+from sb3_rsreinforce.common.weights import step_weights
 from sb3_rsreinforce.common.options import WeightOptions
 
 HORIZON = 3
@@ -105,7 +105,7 @@ def set_policy_point(policy: ActorCriticPolicy) -> ActorCriticPolicy:
 
 def estimator_weights(beta: float, gamma: float, **options: Any) -> np.ndarray:
     """
-    The per-step weights that :func:`sb3_rsreinforce.common.maths.step_weights` (the algorithm's own code) gives
+    The per-step weights that :func:`sb3_rsreinforce.common.weights.step_weights` (the algorithm's own code) gives
     every trajectory, times ``gamma^t`` when ``gamma_t_weighting=True``: shape (K, HORIZON).
 
     :param options: ``estimator``, ``baseline``, ``gamma_t_weighting``, ...: the fields of ``WeightOptions``; the

@@ -8,7 +8,7 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import get_action_dim, get_obs_shape
 from stable_baselines3.common.utils import get_device, obs_as_tensor
 
-from sb3_rsreinforce.common.maths import episode_start_indices, step_weights
+from sb3_rsreinforce.common.weights import episode_start_indices, step_weights
 from sb3_rsreinforce.common.options import WeightOptions
 
 NumpyObs = np.ndarray | dict[str, np.ndarray]
@@ -18,7 +18,7 @@ TensorObs = th.Tensor | dict[str, th.Tensor]
 class EpisodeBatch(NamedTuple):
     """
     A batch of complete episodes, frozen: steps in storage order (env by env, episode by episode). The per-step
-    numbers are float64 NumPy arrays, as :func:`sb3_rsreinforce.common.maths.step_weights` computed them.
+    numbers are float64 NumPy arrays, as :func:`sb3_rsreinforce.common.weights.step_weights` computed them.
     """
 
     observations: TensorObs
@@ -58,7 +58,7 @@ class EpisodeRolloutBuffer:
     After the rollout, :meth:`compute_returns_and_weights` gathers the recorded steps, environment by environment
     (each environment's recorded steps are whole consecutive episodes), into one flat, frozen
     :class:`EpisodeBatch` with the returns and exponential weights of every step
-    (see :mod:`sb3_rsreinforce.common.maths`); :meth:`get` returns it.
+    (see :mod:`sb3_rsreinforce.common.weights`); :meth:`get` returns it.
 
     SB3's ``RolloutBuffer`` names read the stored steps in its layout, ``(steps, n_envs, ...)``, as SB3's tests and
     users' callbacks do: ``observations``, ``actions`` (as sampled: scaled to [-1, 1] with ``squash_output``),
@@ -210,7 +210,7 @@ class EpisodeRolloutBuffer:
     def compute_returns_and_weights(self, gamma: float, beta: float, options: WeightOptions | None = None) -> None:
         """
         Gather the recorded steps into a flat batch of complete episodes, with the returns, weights, ``gamma^t``
-        factors and loss coefficients of every step (:func:`sb3_rsreinforce.common.maths.step_weights`).
+        factors and loss coefficients of every step (:func:`sb3_rsreinforce.common.weights.step_weights`).
 
         :param gamma: discount factor
         :param beta: risk parameter

@@ -14,7 +14,7 @@ from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool
 from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning
 from sb3_rsreinforce.common.options import CriticOptions
-from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+from sb3_rsreinforce.common.torch_utils import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 from sb3_rsreinforce.rsdqn.policies import CnnPolicy, LogPartitionEstimate, MlpPolicy, MultiInputPolicy, RSDQNPolicy
 
@@ -36,7 +36,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     The LinEx gradient grows as ``exp(beta u)``: at ``beta < 0`` rare bad outcomes carry it. Clipping its norm
     (DQN's ``max_grad_norm``) would shrink exactly those updates and move the fixed point off the certainty
     equivalent, so for ``beta != 0`` RSDQN does not clip; the gradient's norm is logged as ``train/grad_norm``.
-    Overflow of ``exp(beta u)`` raises :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN.
+    Overflow of ``exp(beta u)`` raises :class:`~sb3_rsreinforce.common.errors.ExponentialWeightError`, never a NaN.
 
     At strong risk aversion that gradient is bounded by 1 (per transition, in units of ``2 / |beta|``) where Q lies
     below its target and exponential where it lies above, and the fitted Q-values can fall without bound (the

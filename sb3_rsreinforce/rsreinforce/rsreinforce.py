@@ -25,9 +25,9 @@ from sb3_rsreinforce.common.checks import (
     check_tail_fraction,
     check_tensorboard_log,
 )
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
-from sb3_rsreinforce.common.policies import LARGEST_GRADIENT_NORM, gradient_norm, sample_actions
+from sb3_rsreinforce.common.torch_utils import LARGEST_GRADIENT_NORM, gradient_norm, sample_actions
 from sb3_rsreinforce.common.risk import kish_ess
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
@@ -256,7 +256,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
     def _setup_model(self) -> None:
         check_tensorboard_log(self.tensorboard_log)
         # load() sets attributes by name: weight options given to load(...) as keyword arguments, or stored one by
-        # one by version 0.1.0, land in __dict__ (behind the read-only properties). Fold them into weight_options.
+        # one by older files, land in __dict__ (behind the read-only properties). Fold them into weight_options.
         given = {field.name: self.__dict__.pop(field.name) for field in fields(WeightOptions) if field.name in self.__dict__}
         if given:
             self.weight_options = replace(self.weight_options, **given)
@@ -372,7 +372,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
             self._last_episode_starts = dones
 
         # Eq. 11 (estimator="reward_to_go"): w_t = beta * exp(beta * R_t), R_t the discounted reward-to-go;
-        # Eq. 15 (estimator="episode"): w_t = beta * exp(beta * R(tau)). In log space, float64 (common/maths.py).
+        # Eq. 15 (estimator="episode"): w_t = beta * exp(beta * R(tau)). In log space, float64 (common/weights.py).
         rollout_buffer.compute_returns_and_weights(self.gamma, self.beta, self.weight_options)
 
         callback.update_locals(locals())

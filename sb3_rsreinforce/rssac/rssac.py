@@ -16,7 +16,7 @@ from sb3_rsreinforce.rssac.policies import CnnPolicy, MlpPolicy, MultiInputPolic
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
-from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+from sb3_rsreinforce.common.torch_utils import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSSAC = TypeVar("SelfRSSAC", bound="RSSAC")
@@ -42,7 +42,7 @@ class RSSAC(CheckedInputs, RiskLogging, SAC):
     ``beta == 0`` is SAC exactly (SAC's own ``train``).
 
     Overflow of ``exp(beta u)``, or a critic gradient whose square overflows float32, raises
-    :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN; nothing is clipped.
+    :class:`~sb3_rsreinforce.common.errors.ExponentialWeightError`, never a NaN; nothing is clipped.
 
     Every parameter but ``beta``, ``critic_options`` and ``cvar_alpha`` is SAC's, in SAC's order, so a
     positional call means what it means for SAC (see SB3's SAC for its paper and code). Those three are keyword-only.

@@ -16,7 +16,7 @@ from sb3_rsreinforce.rstd3.policies import CnnPolicy, MlpPolicy, MultiInputPolic
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.entropic import critic_loss, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
-from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+from sb3_rsreinforce.common.torch_utils import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSTD3 = TypeVar("SelfRSTD3", bound="RSTD3")
@@ -39,7 +39,7 @@ class RSTD3(CheckedInputs, RiskLogging, TD3):
     one). ``beta == 0`` is TD3 exactly (TD3's own ``train``).
 
     Overflow of ``exp(beta u)``, or a critic gradient whose square overflows float32, raises
-    :class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`, never a NaN; nothing is clipped.
+    :class:`~sb3_rsreinforce.common.errors.ExponentialWeightError`, never a NaN; nothing is clipped.
 
     Every parameter but ``beta``, ``critic_options`` and ``cvar_alpha`` is TD3's, in TD3's order, so a
     positional call means what it means for TD3 (see SB3's TD3 for its paper and code). Those three are keyword-only.

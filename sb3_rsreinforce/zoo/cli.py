@@ -118,10 +118,10 @@ def explained(command: str, algo: str, error: Exception) -> str:
 def _one_line_errors(command: str, algo: str = ALGO, errors: tuple[type[Exception], ...] = BAD_INPUT) -> Iterator[None]:
     """
     Bad input, and a missing extra, as one line and exit code 2: say what, not where. A training stopped by the
-    exponential-weight guard (:class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`) as one line and exit
+    exponential-weight guard (:class:`~sb3_rsreinforce.common.errors.ExponentialWeightError`) as one line and exit
     code 1: not bad input, but a run that failed. ``RSREINFORCE_ZOO_TRACEBACK=1`` shows the traceback of either.
     """
-    from sb3_rsreinforce.common.maths import ExponentialWeightError
+    from sb3_rsreinforce.common.errors import ExponentialWeightError
 
     caught: tuple[type[Exception], ...] = (*_bad_input(errors), ExponentialWeightError)
     try:

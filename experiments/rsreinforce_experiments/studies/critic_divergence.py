@@ -1,7 +1,7 @@
 """
 Why RSDQN's LinEx critic diverges on windy LunarLander at strong risk aversion: the critic's TD errors,
 ``exp(beta u)`` and the Q-values, measured on the replay buffer every ``PROBE_EVERY`` steps of training until the
-guard (:class:`~sb3_rsreinforce.common.maths.ExponentialWeightError`) stops it or the budget ends.
+guard (:class:`~sb3_rsreinforce.common.errors.ExponentialWeightError`) stops it or the budget ends.
 
 Each run builds RSDQN as ``rsreinforce-zoo train`` does (the shipped ``LunarLander-v3`` entry of
 ``zoo_configs/rsdqn.yml``, with ``enable_wind=True`` and the run's beta; lunar-wind's arms), and trains it with a
@@ -103,7 +103,7 @@ def probe(model: Any, rng: np.random.Generator) -> dict[str, Any]:
     import torch as th
 
     from sb3_rsreinforce.common.entropic import critic_loss
-    from sb3_rsreinforce.common.maths import ExponentialWeightError
+    from sb3_rsreinforce.common.errors import ExponentialWeightError
     from sb3_rsreinforce.common.risk import certainty_equivalent
 
     buffer = model.replay_buffer
@@ -175,7 +175,7 @@ class DivergenceRun:
     def train(self, out: Path) -> dict[str, Any]:
         from stable_baselines3.common.callbacks import BaseCallback
 
-        from sb3_rsreinforce.common.maths import ExponentialWeightError
+        from sb3_rsreinforce.common.errors import ExponentialWeightError
 
         model = build(self.beta, ARMS[self.arm], self.seed)
         if self.arm in PROTOTYPES:
@@ -246,7 +246,7 @@ def precondition(model: Any, estimate: str | None = "exp", proximal: float = 0.0
     import torch as th
 
     from sb3_rsreinforce.common.entropic import check_exponent, preconditioning
-    from sb3_rsreinforce.common.policies import checked_critic_gradient_norm
+    from sb3_rsreinforce.common.torch_utils import checked_critic_gradient_norm
 
     def zeroed() -> Any:
         network = copy.deepcopy(model.q_net)

@@ -1,5 +1,5 @@
 """
-The mathematics of risk-sensitive REINFORCE, as pure NumPy functions.
+RSReinforce's exponential weights, as pure NumPy functions.
 
 Everything here works on a *batch of complete episodes* stored one after the other
 (episode 0's steps, then episode 1's, ...) and described by their lengths.
@@ -26,11 +26,7 @@ import numpy as np
 
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS, WeightOptions
 
-FLOAT32_MAX = float(np.finfo(np.float32).max)
-
-
-class ExponentialWeightError(FloatingPointError):
-    """The exponential weights of a batch cannot be represented in float32 (overflow or total underflow)."""
+from sb3_rsreinforce.common.errors import FLOAT32_MAX, ExponentialWeightError
 
 
 def _check_lengths(n_steps: int, episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:

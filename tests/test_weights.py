@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_rsreinforce.common.maths import ExponentialWeightError, exponential_weights, reward_to_go
+from sb3_rsreinforce.common.errors import ExponentialWeightError
+from sb3_rsreinforce.common.weights import exponential_weights, reward_to_go
 
 
 def test_reward_to_go_by_hand():
@@ -99,7 +100,7 @@ def test_non_finite_returns_raise():
 
 
 def test_centred_weights_are_the_weights_less_the_baseline_over_their_largest_magnitude_by_hand():
-    from sb3_rsreinforce.common.maths import centred_weights
+    from sb3_rsreinforce.common.weights import centred_weights
 
     # b = beta: w - b = beta * expm1(beta R) = 0.5 (1 - exp(-R / 2)) at beta -0.5
     weights, log_scale = centred_weights(np.array([0.0, 1.0, 2.0]), -0.5, -0.5)

@@ -9,7 +9,7 @@ import torch as th
 from stable_baselines3.common.distributions import CategoricalDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 
-from sb3_rsreinforce.common.maths import ExponentialWeightError
+from sb3_rsreinforce.common.errors import ExponentialWeightError
 
 
 def sample_actions(policy: ActorCriticPolicy, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
