@@ -7,6 +7,9 @@ certainty equivalent of each.
     python examples/optimal_execution.py [--beta -1.5] [--timesteps 20000] [--algo rstd3]
     python examples/optimal_execution.py --algo rsppo --timesteps 50000
 
+It shows a progress bar while it trains. The defaults (RSTD3, 20,000 steps) take about 5 CPU-minutes: 327 s on one
+core of a 2-core machine beside other work, where 2,000 steps took 32 s; RSPPO's and RSReinforce's steps are cheaper.
+
 Under CARA utility with risk aversion A (per million dollars here), the criterion's beta is -A, and the optimal
 policy is deterministic: Almgren-Chriss's schedule, TWAP at beta = 0 and ever more front-loaded as beta falls.
 """
@@ -54,7 +57,7 @@ def main() -> None:
 
     env = gym.make("OptimalExecution-v0")
     model = ALGOS[args.algo]("MlpPolicy", env, beta=args.beta, gamma=1.0, seed=args.seed, device="cpu", **KWARGS[args.algo])
-    model.learn(args.timesteps)
+    model.learn(args.timesteps, progress_bar=True)
 
     problem = env.unwrapped.problem
     observation, _ = env.reset(seed=0)
