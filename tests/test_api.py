@@ -310,7 +310,7 @@ def test_loading_another_familys_model_is_one_clear_error(tmp_path):
         (RSDQN, "rsppo", "ActorCriticPolicy"),
     ):
         with pytest.raises(
-            TypeError, match=rf"^{algorithm.__name__}.load: '.*{file}' holds a {held} .* load it with the algorithm"
+            TypeError, match=rf"^{algorithm.__name__}.load: '.*{file}' holds an? {held} .* load it with the algorithm"
         ):
             algorithm.load(tmp_path / file)
     assert isinstance(RSDQN.load(tmp_path / "rsdqn.zip"), RSDQN)

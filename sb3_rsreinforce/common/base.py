@@ -49,6 +49,11 @@ def saved_policy_class(path: str | os.PathLike) -> type | None:
     return policy_class if isinstance(policy_class, type) else None
 
 
+def article(word: str) -> str:
+    """``"an"`` before a vowel (an ActorCriticPolicy), else ``"a"`` (a DQNPolicy)."""
+    return "an" if word[:1].lower() in "aeiou" else "a"
+
+
 def saved_data_keys(path: str | os.PathLike) -> set[str] | None:
     """:return: the names of the attributes in a saved model's ``data`` entry, or None where it cannot be read"""
     file = pathlib.Path(path)
@@ -189,7 +194,8 @@ class CheckedInputs(BaseAlgorithm):
             if saved is not None and accepted and not issubclass(saved, accepted):
                 names = ", ".join(sorted({policy.__name__ for policy in accepted}))
                 raise TypeError(
-                    f"{cls.__name__}.load: {str(path)!r} holds a {saved.__name__} ({saved.__module__}), not a policy of "
+                    f"{cls.__name__}.load: {str(path)!r} holds {article(saved.__name__)} {saved.__name__} "
+                    f"({saved.__module__}), not a policy of "
                     f"{cls.__name__} ({names}): load it with the algorithm that saved it"
                 )
             keys = saved_data_keys(path)
