@@ -71,6 +71,10 @@ arms first run, which diverged at strong risk aversion), the preconditioned LinE
 clipped to 1 (its second, after the first stopped at 83k steps), and the same with no transition's ``beta u`` counted
 for more than 11 above the estimate (its third, after the second stopped at 51k steps on one transition's weight;
 11 > log 50,000, the replay buffer, so the fixed point is kept)."""
+DEFAULT_CRITICS = ("linex", "preconditioned_capped")
+"""The critics the study trains by default: the plain LinEx loss and the remedy that finished every seed. The two
+remedies it superseded (``preconditioned``, 2 seeds, and ``preconditioned_clipped``, 7) stopped short of 10 seeds; their
+records are kept in ``abandoned/`` beside ``runs/``, out of the summary, and ``--rsdqn-critics`` still trains them."""
 TRAINING_WIND = 15.0
 WIND_SWEEP = (0.0, 5.0, 10.0, 15.0, 20.0)
 EVAL_EPISODES = 100
@@ -155,7 +159,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rsppo-betas", nargs="+", type=float, default=list(RSPPO_BETAS))
     parser.add_argument("--rsdqn-betas", nargs="+", type=float, default=list(RSDQN_BETAS))
     parser.add_argument(
-        "--rsdqn-critics", nargs="+", choices=list(RSDQN_CRITICS), default=list(RSDQN_CRITICS), help="RSDQN's critic losses"
+        "--rsdqn-critics", nargs="+", choices=list(RSDQN_CRITICS), default=list(DEFAULT_CRITICS), help="RSDQN's critic losses"
     )
     add_seed_arguments(parser, 10)
     parser.add_argument("--timesteps", type=int, default=None, help="training steps per run (default: the zoo's budget)")
