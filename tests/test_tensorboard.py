@@ -105,6 +105,9 @@ def test_risk_layout_and_hparams_are_in_the_run(log_dir):
     assert {"learning_rate", "gamma", "estimator", "loss_normalization"} <= set(start.hparams)
     experiment = plugin_data_pb2.HParamsPluginData.FromString(hparams["_hparams_/experiment"]).experiment
     assert {m.name.tag for m in experiment.metric_infos} == {"rollout/ep_rew_mean", "rollout/ep_rew_certainty_equiv"}
+    # every hyperparameter marked as one that differs across runs: TensorBoard shows it (torch's default hid beta)
+    infos = {info.name: info.differs for info in experiment.hparam_infos}
+    assert infos["beta"] is True and all(infos.values()) and set(start.hparams) == set(infos)
 
 
 def free_port() -> int:

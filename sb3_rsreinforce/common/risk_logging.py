@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import HParam, Logger, TensorBoardOutputFormat
+from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.type_aliases import MaybeCallback
 
@@ -49,6 +49,29 @@ def record_return_statistics(logger: Logger, episode_infos: Iterable[dict[str, A
         logger.record(f"rollout/ep_rew_{name}", stats[name])
 
 
+def hparams_summaries(hparams: dict[str, Any]) -> tuple[Any, Any, Any]:
+    """
+    The three HParams summaries of a run (the experiment, its session's start and end), as SB3's ``HParam`` writes
+    them (torch's ``hparams``), with :data:`HPARAM_METRICS` as the metrics and every hyperparameter marked ``differs``:
+    torch leaves that flag False, so TensorBoard's HParams tab reported ``differs: false`` for beta across runs of
+    different betas, and hid it. Each run writes its own experiment, which knows no other run, and every
+    hyperparameter written here is one a user varies across runs.
+
+    :param hparams: the run's hyperparameters (numbers, strings and bools)
+    :return: the experiment, session-start and session-end summaries
+    """
+    from tensorboard.plugins.hparams import plugin_data_pb2
+    from torch.utils.tensorboard.summary import hparams as torch_hparams
+
+    experiment, start, end = torch_hparams(hparams, dict.fromkeys(HPARAM_METRICS, 0.0))  # the 0.0s: placeholders
+    value = experiment.value[0]
+    data = plugin_data_pb2.HParamsPluginData.FromString(value.metadata.plugin_data.content)
+    for info in data.experiment.hparam_infos:
+        info.differs = True
+    value.metadata.plugin_data.content = data.SerializeToString()
+    return experiment, start, end
+
+
 def write_run_header(logger: Logger, hparams: dict[str, Any], written_run: str | None) -> str | None:
     """
     Write the "Risk" layout and the HParams to a TensorBoard run the first time it is seen.
@@ -62,9 +85,11 @@ def write_run_header(logger: Logger, hparams: dict[str, Any], written_run: str |
         if isinstance(output, TensorBoardOutputFormat) and output.writer.log_dir != written_run:
             written_run = output.writer.log_dir
             output.writer.add_custom_scalars(RISK_LAYOUT)
-            # The 0.0s are SB3's required placeholders, not written as scalars.
-            metrics = dict.fromkeys(HPARAM_METRICS, 0.0)
-            logger.record("hparams", HParam(hparams, metrics), exclude=("stdout", "log", "json", "csv"))
+            file_writer = output.writer.file_writer
+            assert file_writer is not None  # opened with the SummaryWriter
+            for summary in hparams_summaries(hparams):
+                file_writer.add_summary(summary)
+            output.writer.flush()
     return written_run
 
 
