@@ -100,7 +100,7 @@ def test_three_workers_started_together_on_an_empty_database_complete_every_tria
     finished = sorted(t.number for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
     assert [len(numbers) for numbers in ran] == [1, 1, 1]  # every worker ran its one
     assert sorted(ran[0] + ran[1] + ran[2]) == finished == [0, 1, 2]  # in one study, numbered by the server
-    assert "beta" in zoo.CONVERTERS["rsreinforce"](study.best_trial.params)  # our sampler's parameters
+    assert "beta" in zoo.converters()["rsreinforce"](study.best_trial.params)  # our sampler's parameters
 
 
 @pytest.mark.slow

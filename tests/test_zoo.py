@@ -144,7 +144,7 @@ def test_two_workers_share_one_journal_file_study(tmp_path):
         zoo.main(["train", "--env", "CartPole-v1", "-n", "500", "-f", str(tmp_path / "best"), "--storage", str(storage),
                   "--study-name", "s", "--trial-id", "1"])  # fmt: skip
     model = RSReinforce.load(next((tmp_path / "best" / "rsreinforce").glob("CartPole-v1_*/CartPole-v1.zip")))
-    assert model.beta == zoo.CONVERTERS["rsreinforce"](trial.params)["beta"]
+    assert model.beta == zoo.converters()["rsreinforce"](trial.params)["beta"]
 
 
 def test_sampler_and_converter():
@@ -160,7 +160,7 @@ def test_sampler_and_converter():
             "baseline": "value",
         }
     )
-    params = zoo.SAMPLERS["rsreinforce"](trial, n_actions=2, n_envs=4, additional_args={})
+    params = zoo.samplers()["rsreinforce"](trial, n_actions=2, n_envs=4, additional_args={})
     assert params["beta"] == -0.05 and params["n_episodes"] == 20 and params["baseline"] == "value"
     assert params["policy_kwargs"]["net_arch"] == {"pi": [16], "vf": [16]}
     RSReinforce("MlpPolicy", "CartPole-v1", **params)  # valid arguments
@@ -172,9 +172,9 @@ def test_rsppo_sampler_and_converter():
     trial = optuna.trial.FixedTrial(
         {"beta_sign": "positive", "abs_beta": 0.02, **ppo, "net_arch": "tiny", "activation_fn": "tanh"}
     )
-    params = zoo.SAMPLERS["rsppo"](trial, n_actions=2, n_envs=4, additional_args={})
+    params = zoo.samplers()["rsppo"](trial, n_actions=2, n_envs=4, additional_args={})
     assert params["beta"] == 0.02 and params["n_steps"] == 256 and params["gamma"] == pytest.approx(0.99)
-    assert zoo.CONVERTERS["rsppo"](trial.params) == params  # what --trial-id trains
+    assert zoo.converters()["rsppo"](trial.params) == params  # what --trial-id trains
     RSPPO("MlpPolicy", "CartPole-v1", **params)  # valid arguments
 
 
@@ -200,9 +200,9 @@ def test_rsdqn_sampler_and_converter():
     dqn |= {"exploration_final_eps": 0.05, "exploration_fraction": 0.2, "target_update_interval": 500}
     dqn |= {"train_freq": 4, "subsample_steps": 2, "net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **dqn})
-    params = zoo.SAMPLERS["rsdqn"](trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.samplers()["rsdqn"](trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.99) and params["target_update_interval"] == 500
-    assert zoo.CONVERTERS["rsdqn"](trial.params) == params  # what --trial-id trains
+    assert zoo.converters()["rsdqn"](trial.params) == params  # what --trial-id trains
     RSDQN("MlpPolicy", "CartPole-v1", **params)  # valid arguments
 
 
@@ -210,9 +210,9 @@ def test_rssac_sampler_and_converter():
     sac = {"one_minus_gamma": 0.01, "learning_rate": 1e-3, "batch_size_pow": 7, "train_freq": 8, "tau": 0.01}
     sac |= {"net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.02, **sac})
-    params = zoo.SAMPLERS["rssac"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.samplers()["rssac"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.02 and params["gamma"] == pytest.approx(0.99) and params["batch_size"] == 128
-    assert zoo.CONVERTERS["rsdqn"](trial.params) == params  # what --trial-id trains
+    assert zoo.converters()["rsdqn"](trial.params) == params  # what --trial-id trains
     RSSAC("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
 
 
@@ -222,10 +222,10 @@ def test_rstd3_sampler_and_converter():
     td3 = {"one_minus_gamma": 0.02, "learning_rate": 1e-3, "batch_size_pow": 6, "train_freq": 4, "tau": 0.01}
     td3 |= {"noise_type": "normal", "noise_std": 0.2, "net_arch": "small"}
     trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **td3})
-    params = zoo.SAMPLERS["rstd3"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    params = zoo.samplers()["rstd3"](trial, n_actions=1, n_envs=1, additional_args={"using_her_replay_buffer": False})
     assert params["beta"] == -0.05 and params["gamma"] == pytest.approx(0.98) and params["batch_size"] == 64
     assert isinstance(params["action_noise"], NormalActionNoise) and params["gradient_steps"] == 4
-    converted = zoo.CONVERTERS["rsdqn"](trial.params)  # what --trial-id trains: rl_zoo3 builds the noise from these
+    converted = zoo.converters()["rsdqn"](trial.params)  # what --trial-id trains: rl_zoo3 builds the noise from these
     assert (converted.pop("noise_type"), converted.pop("noise_std")) == ("normal", 0.2)
     assert converted == {key: value for key, value in params.items() if key != "action_noise"}
     RSTD3("MlpPolicy", "Pendulum-v1", **params)  # valid arguments
@@ -395,7 +395,7 @@ def test_the_rsreinforce_sampler_can_draw_every_baseline_the_default_among_them(
     drawn = set()
     for seed in range(30):
         trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed)).ask()
-        drawn.add(zoo.SAMPLERS["rsreinforce"](trial, n_actions=2, n_envs=1, additional_args={})["baseline"])
+        drawn.add(zoo.samplers()["rsreinforce"](trial, n_actions=2, n_envs=1, additional_args={})["baseline"])
     assert drawn == {"beta", "none", "value"}
 
 

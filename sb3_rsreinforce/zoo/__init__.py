@@ -9,20 +9,20 @@ as rl_zoo3 splits its own:
 """
 
 from sb3_rsreinforce.zoo.cli import REMOVED, main, monitored_steps
-from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, CONVERTERS, SAMPLERS, config_path
+from sb3_rsreinforce.zoo.hyperparams import CONFIG_FILES, config_path, converters, samplers
 from sb3_rsreinforce.zoo.manager import ALGOS, register, zoo_model
 from sb3_rsreinforce.zoo.storage import prepare_storage
 
 __all__ = [
     "ALGOS",
     "CONFIG_FILES",
-    "CONVERTERS",
     "REMOVED",
-    "SAMPLERS",
     "config_path",
+    "converters",
     "main",
     "monitored_steps",
     "prepare_storage",
     "register",
+    "samplers",
     "zoo_model",
 ]

@@ -6,7 +6,6 @@ factory each, :func:`beta_sampler` and :func:`beta_converter`. RSReinforce, whic
 own (:func:`sample_rsreinforce_params`, :func:`convert_rsreinforce_params`).
 """
 
-import importlib
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -119,56 +118,62 @@ def convert_rsreinforce_params(sampled_params: dict[str, Any], n_envs: int = 1) 
     }
 
 
-def _parent(name: str) -> Any:
-    """A function of ``rl_zoo3.hyperparams_opt`` by name (imported when called: rl_zoo3 is the zoo extra)."""
-    return getattr(importlib.import_module("rl_zoo3.hyperparams_opt"), name)
-
-
-def beta_sampler(parent: str) -> Sampler:
+def beta_sampler(parent: Sampler) -> Sampler:
     """
-    :param parent: the name of the parent's sampler in ``rl_zoo3.hyperparams_opt``, e.g. ``"sample_ppo_params"``
+    :param parent: the parent's Optuna sampler in rl_zoo3, e.g. ``rl_zoo3.hyperparams_opt.sample_ppo_params``
     :return: an Optuna sampler with rl_zoo3's signature: beta (:func:`suggest_beta`, drawn first), then the parent's own
         hyperparameters
     """
 
     def sample(trial: "optuna.Trial", n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
         beta = suggest_beta(trial)
-        return {**_parent(parent)(trial, n_actions, n_envs, additional_args), "beta": beta}
+        return {**parent(trial, n_actions, n_envs, additional_args), "beta": beta}
 
-    sample.__name__ = sample.__qualname__ = f"{parent}_with_beta"
-    sample.__doc__ = f"rl_zoo3's ``{parent}``, plus beta."
+    sample.__name__ = sample.__qualname__ = f"{parent.__name__}_with_beta"
+    sample.__doc__ = f"rl_zoo3's ``{parent.__name__}``, plus beta."
     return sample
 
 
-def beta_converter(parent: str) -> Converter:
+def beta_converter(parent: Converter) -> Converter:
     """
-    :param parent: the name of the parent's converter in ``rl_zoo3.hyperparams_opt``, e.g. ``"convert_onpolicy_params"``
+    :param parent: the parent's converter in rl_zoo3, e.g. ``rl_zoo3.hyperparams_opt.convert_onpolicy_params``
     :return: what rl_zoo3 calls for ``--trial-id``: the parent's converter on a trial's parameters other than beta's,
         plus beta
     """
 
     def convert(sampled_params: dict[str, Any]) -> dict[str, Any]:
         parent_params = {key: value for key, value in sampled_params.items() if key not in ("beta_sign", "abs_beta")}
-        return {**_parent(parent)(parent_params), "beta": sampled_beta(sampled_params)}
+        return {**parent(parent_params), "beta": sampled_beta(sampled_params)}
 
-    convert.__name__ = convert.__qualname__ = f"{parent}_with_beta"
-    convert.__doc__ = f"rl_zoo3's ``{parent}``, plus beta."
+    convert.__name__ = convert.__qualname__ = f"{parent.__name__}_with_beta"
+    convert.__doc__ = f"rl_zoo3's ``{parent.__name__}``, plus beta."
     return convert
 
 
-# rl_zoo3 samples DDPG with its TD3 sampler, and converts every off-policy algorithm's parameters with one converter.
-SAMPLERS: dict[str, Sampler] = {
-    ALGO: sample_rsreinforce_params,
-    "rsppo": beta_sampler("sample_ppo_params"),
-    "rsdqn": beta_sampler("sample_dqn_params"),
-    "rssac": beta_sampler("sample_sac_params"),
-    "rstd3": beta_sampler("sample_td3_params"),
-    "rsddpg": beta_sampler("sample_td3_params"),
-}
-"""Our entries in rl_zoo3's ``HYPERPARAMS_SAMPLER``."""
-CONVERTERS: dict[str, Callable[..., dict[str, Any]]] = {
-    ALGO: convert_rsreinforce_params,
-    "rsppo": beta_converter("convert_onpolicy_params"),
-    **{algo: beta_converter("convert_offpolicy_params") for algo in ("rsdqn", "rssac", "rstd3", "rsddpg")},
-}
-"""Our entries in rl_zoo3's ``HYPERPARAMS_CONVERTER``."""
+def samplers() -> dict[str, Sampler]:
+    """
+    :return: our entries in rl_zoo3's ``HYPERPARAMS_SAMPLER``: each member's parent's sampler plus beta (rl_zoo3 samples
+        DDPG with its TD3 sampler). It imports rl_zoo3 (the zoo extra), so it is a function, called by ``register``.
+    """
+    from rl_zoo3 import hyperparams_opt as zoo
+
+    return {
+        ALGO: sample_rsreinforce_params,
+        "rsppo": beta_sampler(zoo.sample_ppo_params),
+        "rsdqn": beta_sampler(zoo.sample_dqn_params),
+        "rssac": beta_sampler(zoo.sample_sac_params),
+        "rstd3": beta_sampler(zoo.sample_td3_params),
+        "rsddpg": beta_sampler(zoo.sample_td3_params),
+    }
+
+
+def converters() -> dict[str, Callable[..., dict[str, Any]]]:
+    """:return: our entries in rl_zoo3's ``HYPERPARAMS_CONVERTER`` (one off-policy converter for the four off-policy ones)"""
+    from rl_zoo3 import hyperparams_opt as zoo
+
+    off_policy = beta_converter(zoo.convert_offpolicy_params)
+    return {
+        ALGO: convert_rsreinforce_params,
+        "rsppo": beta_converter(zoo.convert_onpolicy_params),
+        **dict.fromkeys(("rsdqn", "rssac", "rstd3", "rsddpg"), off_policy),
+    }

@@ -4,7 +4,6 @@ model its ``ExperimentManager`` would train, and :func:`gymnasium_vec_env` swaps
 """
 
 import argparse
-import importlib
 import io
 import sys
 import tempfile
@@ -18,12 +17,10 @@ from sb3_rsreinforce.rsppo import RSPPO
 from sb3_rsreinforce.rsreinforce import RSReinforce
 from sb3_rsreinforce.rssac import RSSAC
 from sb3_rsreinforce.rstd3 import RSTD3
-from sb3_rsreinforce.zoo.hyperparams import ALGO, CONVERTERS, SAMPLERS
+from sb3_rsreinforce.zoo.hyperparams import ALGO, converters, samplers
 
 ALGOS = {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG}
 """Our entries in rl_zoo3's ``ALGOS``: the ``--algo`` names."""
-ZOO_MODULES = ("rl_zoo3", "rl_zoo3.utils", "rl_zoo3.hyperparams_opt", "rl_zoo3.exp_manager", "rl_zoo3.enjoy")
-"""rl_zoo3's modules that hold (or import by name) one of the tables :func:`register` fills."""
 
 
 def register() -> None:
@@ -32,9 +29,16 @@ def register() -> None:
     in place, in every loaded rl_zoo3 module holding one of them (rl_zoo3's scripts import them by name; rl_zoo3 has no
     plugin mechanism).
     """
-    for name in ZOO_MODULES:
-        importlib.import_module(name)
-    entries: dict[str, dict[str, Any]] = {"ALGOS": ALGOS, "HYPERPARAMS_SAMPLER": SAMPLERS, "HYPERPARAMS_CONVERTER": CONVERTERS}
+    import rl_zoo3.enjoy
+    import rl_zoo3.exp_manager
+    import rl_zoo3.hyperparams_opt
+    import rl_zoo3.utils  # noqa: F401  # loaded, so that their tables are filled below
+
+    entries: dict[str, dict[str, Any]] = {
+        "ALGOS": ALGOS,
+        "HYPERPARAMS_SAMPLER": samplers(),
+        "HYPERPARAMS_CONVERTER": converters(),
+    }
     for module_name, module in list(sys.modules.items()):
         if module_name == "rl_zoo3" or module_name.startswith("rl_zoo3."):
             for attribute, ours in entries.items():
