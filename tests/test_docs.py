@@ -43,3 +43,12 @@ def test_estimator_tables_are_what_the_benchmark_prints(monkeypatch, capsys):
     output = capsys.readouterr().out.strip()
     assert sum(line.startswith("| --- |") for line in output.splitlines()) == 3
     assert output in (ROOT / "docs" / "guide" / "estimators.md").read_text()
+
+
+@pytest.mark.parametrize("page", PAGES, ids=[str(page.relative_to(ROOT)) for page in PAGES])
+def test_pages_speak_to_users_no_issue_numbers_and_no_code_block_twice(page):
+    text = page.read_text()
+    assert not re.search(r"\b[Ii]ssues? \d+", text), f"{page.relative_to(ROOT)} names an issue number"
+    blocks = [block.strip() for block in re.findall(r"```[^\n]*\n(.*?)```", text, flags=re.S) if block.strip()]
+    repeated = {block[:60] for block in blocks if blocks.count(block) > 1}
+    assert not repeated, f"{page.relative_to(ROOT)} shows a code block twice: {repeated}"
