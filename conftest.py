@@ -1,4 +1,4 @@
-"""One torch thread for the whole test session, and for the processes the tests start.
+"""One torch thread for both test suites (tests/ and experiments/tests/), and for the processes the tests start.
 
 The networks here are tiny: a second thread adds CPU time, not speed. And the thread count changes float rounding,
 which a learning run amplifies, so a fixed count keeps every test's numbers independent of what ran before it (the
