@@ -66,7 +66,7 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice():
 
 def test_learns_cartpole():
     # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
-    # seed and a fifth of the documented budget, on the session's one torch thread (tests/conftest.py: the thread
+    # seed and a fifth of the documented budget, on the session's one torch thread (conftest.py: the thread
     # count changes float rounding, and a learning run amplifies it). With the centred default, seed 2 evaluated
     # 365.9 at 20k steps when this was written (seeds 0 and 1: 233.8 and 367.9). A random policy gets about 22. The
     # full budget is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the
