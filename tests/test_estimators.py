@@ -102,6 +102,8 @@ def test_a_state_dependent_baseline_leaves_the_expectation_unchanged(beta, estim
     with_baseline = enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t) - state_baseline
     np.testing.assert_allclose(tiny_mdp.expected_estimate(policy, with_baseline), plain, rtol=1e-9, atol=1e-12)
     constant = enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t, baseline=2.5)
+    raw = enumerated_weights(beta, estimator=estimator, gamma_t_weighting=gamma_t)
+    np.testing.assert_allclose(raw - constant, 2.5 * discount[None, :] * np.ones_like(raw), rtol=1e-12)  # subtracted
     np.testing.assert_allclose(tiny_mdp.expected_estimate(policy, constant), plain, rtol=1e-9, atol=1e-12)
 
 

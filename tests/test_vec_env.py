@@ -329,7 +329,10 @@ def test_our_batched_acrobot_is_gymnasiums_acrobot_step_for_step():
                 assert np.all(np.abs(batched.state[:, i]) <= 0.1) and batched.steps[i] == 0  # a new episode
         terminations, truncations = terminations + int(terminated.sum()), truncations + int(truncated.sum())
     assert terminations > 20 and truncations >= 8  # both ends, the swings' and the time limit's
-    assert AcrobotVectorEnv(2, max_episode_steps=3).reset(seed=1) is not None
+    first, _ = AcrobotVectorEnv(2, max_episode_steps=3).reset(seed=1)
+    again, _ = AcrobotVectorEnv(2, max_episode_steps=3).reset(seed=1)
+    other, _ = AcrobotVectorEnv(2, max_episode_steps=3).reset(seed=2)
+    assert first.shape == (2, 6) and np.array_equal(first, again) and not np.array_equal(first, other)  # seeded
 
 
 def test_our_batched_acrobot_truncates_at_its_limit_and_serves_sb3_through_gymnasium_vec_env():

@@ -87,7 +87,10 @@ def test_extreme_beta_and_returns_with_rescale():
         weights = exponential_weights(returns, beta, rescale_weights=True)
         assert np.all(np.isfinite(weights))
         assert np.max(np.abs(weights)) == 1.0
-        assert np.all(np.sign(weights) == np.sign(beta)) or np.any(weights == 0)
+        # exp(beta * (R - R_extreme)): 1 at the extreme return, the others underflow to a zero of beta's sign
+        expected = np.array([1.0, 0.0, 0.0]) if beta < 0 else np.array([0.0, 0.0, 1.0])
+        np.testing.assert_array_equal(np.abs(weights), expected)
+        assert np.all(np.signbit(weights) == (beta < 0))
 
 
 def test_largest_float32_weight_is_accepted():
