@@ -109,6 +109,7 @@ def test_the_capped_linex_loss_is_exact_below_its_cap_and_its_tangent_above():
 def test_the_cap_leaves_the_grids_fixed_point_where_no_beta_u_reaches_it_and_moves_it_where_one_does(beta, moved):
     # At beta -0.1 no TD error of the optimum has beta u past 1.5, so a cap at 3 changes nothing; at -0.5 the largest
     # is 3.6, and the capped fixed point's state values are up to 6.23 higher (less averse) than the entropic ones.
+    # 6.23 is a regression pin, the reference solver's own output when this test was written, not an independent value.
     probabilities, rewards, terminal = model = grid_dp.model(SlipperyGridEnv())
     optimum = entropic_optimum(model, beta, 1.0)
     capped = tabular.linex_q_iteration(probabilities, rewards, terminal, beta, 1.0, max_exponent=3.0)

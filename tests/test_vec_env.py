@@ -191,14 +191,19 @@ def test_every_discrete_action_algorithm_learns_cartpole_through_the_native_vect
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "beta", "low", "high"), [("sac", None, 0.5, 1.0), ("rssac", -2.0, -0.8, -0.2)])
+@pytest.mark.parametrize(
+    ("name", "beta", "low", "high"), [("sac", None, 0.5, 1.0), ("rssac", -2.0, -0.6, -0.4), ("rssac", -1.25, -0.3, -0.1)]
+)
 def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name, beta, low, high):
     from stable_baselines3 import SAC
 
     from sb3_rsreinforce import RSSAC
     from sb3_rsreinforce.envs import GaussianChoiceEnv
 
-    # A reward ~ N(a, (1 + a)^2): the mean's optimum is a = 1 (SAC), the certainty equivalent's -1 - 1/beta = -0.5
+    # A reward ~ N(a, (1 + a)^2): the mean's optimum is a = 1 (SAC), the certainty equivalent's -1 - 1/beta: -0.5 at
+    # beta -2, -0.2 at -1.25. Each window is its own a* +- 0.1, which holds neither the other beta's a* nor the untrained
+    # policy's action (0.079 at seed 0, measured); learned at seed 0: -0.472 and -0.184. (At beta -5, a* -0.8, these
+    # 1000 steps learn 0.209: strong aversion is not reached at this budget.)
     vector_env = gym.vector.SyncVectorEnv([lambda: GaussianChoiceEnv(horizon=1)] * 4, autoreset_mode=AutoresetMode.SAME_STEP)
     kwargs = {"gamma": 1.0, "learning_rate": 1e-3, "batch_size": 64, "learning_starts": 100, "gradient_steps": 4}
     kwargs |= {"policy_kwargs": {"net_arch": [32]}} | ({} if beta is None else {"beta": beta})
@@ -208,7 +213,7 @@ def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name
     model.learn(1000)
     action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
     assert low <= float(action[0, 0]) <= high
-    assert GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) == (1.0 if beta is None else -0.5)
+    assert low <= GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) <= high
 
 
 def test_vec_frame_stack_stacks_its_observations_and_terminal_observations():

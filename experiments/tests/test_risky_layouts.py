@@ -34,7 +34,9 @@ def test_the_generator_draws_both_kinds_and_every_size():
 
 
 def test_the_switch_of_the_default_layout_and_none_where_the_route_never_leaves_the_short_one():
-    assert grid_dp.switch_beta(SlipperyGridEnv(max_steps=30)) == pytest.approx(-0.1316, abs=2e-4)
+    assert grid_dp.switch_beta(SlipperyGridEnv(max_steps=30)) == pytest.approx(
+        -0.1316, abs=2e-4
+    )  # a regression pin of grid_dp's own output
     no_hazards = SlipperyGridEnv(("....", "S..G"))
     assert grid_dp.switch_beta(no_hazards) is None  # nothing to fear: short at every beta
     assert grid_dp.switch_beta(SlipperyGridEnv(max_steps=30), low=-0.5, high=-0.2) is None  # already safe at -0.2

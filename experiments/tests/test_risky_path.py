@@ -20,7 +20,7 @@ def test_a_tiny_sweep_writes_its_outputs_and_resumes(tmp_path, capsys):
     records = [json.loads(path.read_text()) for path in sorted((tmp_path / "runs" / "risky_path").glob("*.json"))]
     assert len(records) == 2
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["switch_beta"] == pytest.approx(-0.1316, abs=2e-4)
+    assert summary["switch_beta"] == pytest.approx(-0.1316, abs=2e-4)  # a regression pin of grid_dp's own output
     group = summary["groups"]["raw (beta = -0.3)"]
     mine = [r for r in records if r["spec"]["arm"] == "raw" and r["spec"]["beta"] == -0.3]
     assert group["seeds"] == 2 and group["dp_route"] == "safe" and sum(group["routes"].values()) == 2
