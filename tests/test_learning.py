@@ -50,7 +50,8 @@ def test_risky_choice_env_certainty_equivalents():
 def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected, seed):
     # Gamble: 0 or 2.4 with probability 1/2 (mean 1.2); sure reward: 1. Certainty equivalent of the gamble
     # at beta = -1: 0.61 < 1, so the exponential criterion prefers the sure reward; at beta >= 0 the gamble.
-    # 10 envs: a batch is one step (seeds 0 to 3 all ended above 0.997 when this was written).
+    # 10 envs: a batch is one step (seeds 0 to 3 all ended above 0.997 when this was written). Untrained, P(safe) is
+    # 0.500 and 0.499 at seeds 0 and 1 (measured): below the threshold of 0.95 either way.
     model, p_safe = train_risky_choice(beta, seed, updates=300, n_envs=10)
     p_expected = p_safe if expected == RiskyChoiceEnv.SAFE else 1 - p_safe
     assert p_expected[-1] > 0.95
@@ -60,7 +61,7 @@ def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected
 def test_default_optimizer_keeps_the_learned_risk_averse_choice():
     # The failure mode of plain Adam with same-sign weights: after converging, the policy drifts off its arm
     # (seed 3 did so within 1000 updates in benchmarks/bandit_stability.py). With the defaults it stays.
-    _, p_safe = train_risky_choice(-1.0, 3, updates=1000)
+    _, p_safe = train_risky_choice(-1.0, 3, updates=1000)  # untrained at seed 3: P(safe) 0.500, below 0.9 (measured)
     assert p_safe[300:].min() > 0.9
 
 
@@ -68,7 +69,8 @@ def test_learns_cartpole():
     # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
     # seed and a fifth of the documented budget, on the session's one torch thread (conftest.py: the thread
     # count changes float rounding, and a learning run amplifies it). With the centred default, seed 2 evaluated
-    # 365.9 at 20k steps when this was written (seeds 0 and 1: 233.8 and 367.9). A random policy gets about 22. The
+    # 365.9 at 20k steps when this was written (seeds 0 and 1: 233.8 and 367.9). A random policy gets about 22, and the
+    # untrained one, deterministic at seed 2, 9.35 (measured), against the threshold of 195. The
     # full budget is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the
     # defaults study (docs/guide/defaults.md) measures five seeds.
     model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")

@@ -171,7 +171,7 @@ def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(bet
         "MlpPolicy", make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0), beta=beta, learning_rate=1e-3, train_freq=1,
         exploration_fraction=0.5, **{**SMALL, "target_update_interval": 100, "seed": 0},
     )  # fmt: skip
-    model.learn(3000)
+    model.learn(3000)  # untrained (measured): Q = (0.477, -0.383), 0.52 or more from the certainty equivalents
     with th.no_grad():
         q = model.q_net(th.ones(1, 1)).numpy()[0]
     np.testing.assert_allclose(q, RiskyChoiceEnv().certainty_equivalents(beta), atol=0.1)  # CE: 1.0 and 0.61 or 1.54

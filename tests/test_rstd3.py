@@ -47,6 +47,7 @@ def test_rstd3_learns_the_gaussian_choices_risk_averse_optimum():
     kwargs = {**SMALL, "batch_size": 64, "seed": 0, "gamma": 0.0, "policy_kwargs": {"net_arch": [32, 32]}}
     model = RSTD3("MlpPolicy", env, beta=-2.0, **kwargs).learn(2500)
     action = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)[0].item()
+    # untrained at seed 0: -0.179, 0.321 from the optimum (measured), outside the tolerance of 0.2
     assert abs(action - GaussianChoiceEnv(horizon=1).optimal_action(-2.0)) < 0.2
 
 
