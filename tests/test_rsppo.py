@@ -143,8 +143,8 @@ def test_the_critic_loss_is_twice_linex_and_mse_at_beta_zero(beta):
 @pytest.mark.parametrize(("beta", "prefers_risk"), [(-1.0, False), (0.0, True), (0.5, True)])
 def test_the_learned_choice_follows_the_sign_of_beta(beta, prefers_risk):
     """RiskyChoiceEnv: the gamble has the higher mean (1.2 against 1.0) and, at beta = -1, the lower certainty
-    equivalent (0.61 against 1.0). Untrained, P(gamble) is 0.500 (measured at the test's seed, 3): inside (0.1, 0.9), so neither
-    side's threshold holds before training."""
+    equivalent (0.61 against 1.0). Untrained, P(gamble) is 0.500 (measured at the test's seed, 3): inside (0.1, 0.9),
+    so neither side's threshold holds before training."""
     env = make_vec_env(RiskyChoiceEnv, n_envs=4, seed=0)
     model = RSPPO("MlpPolicy", env, beta=beta, **{**SMALL, "n_epochs": 4, "batch_size": 64}, learning_rate=3e-3)
     model.learn(4000)
