@@ -62,6 +62,7 @@ def test_bad_input_raises_at_construction(kwargs, error, match):
         RSReinforce("MlpPolicy", "CartPole-v1", **kwargs)
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_numpy_numbers_are_accepted():
     model = RSReinforce("MlpPolicy", "CartPole-v1", beta=np.float32(-0.5), n_episodes=np.int64(3), gamma=np.float64(1.0))
     assert model.beta == -0.5 and type(model.beta) is float

@@ -151,6 +151,7 @@ def test_choose_beta_command_runs_the_shipped_entry_at_beta_zero_and_writes_its_
     assert f"| 0.1 | {document['proposals'][0]['beta']:g} |" in printed
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_choose_beta_command_rejects_bad_input_in_one_line(tmp_path, capsys):
     pytest.importorskip("rl_zoo3")
     from sb3_rsreinforce import zoo

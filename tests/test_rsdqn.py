@@ -361,6 +361,7 @@ def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     assert model._tensorboard_run == str(run)  # the "Risk" layout and the HParams were written to this run
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_dict_observations_vecnormalize_and_a_stopping_callback(tmp_path):
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.envs import SimpleMultiObsEnv

@@ -25,6 +25,7 @@ SMALL = {
 }  # fmt: skip
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_at_beta_zero_rssac_is_sac_seed_for_seed():
     ours = RSSAC("MlpPolicy", "Pendulum-v1", beta=0.0, **SMALL).learn(250)
     theirs = SAC("MlpPolicy", "Pendulum-v1", **SMALL).learn(250)
@@ -138,6 +139,7 @@ def test_bad_input_raises_at_construction(kwargs, error, match):
         RSSAC("MlpPolicy", "Pendulum-v1", **kwargs)
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_save_load_keeps_beta_the_networks_and_the_temperature(tmp_path):
     model = RSSAC("MlpPolicy", "Pendulum-v1", beta=-0.2, **SMALL).learn(250)
     model.save(tmp_path / "model")
@@ -152,6 +154,7 @@ def test_save_load_keeps_beta_the_networks_and_the_temperature(tmp_path):
     assert loaded.num_timesteps == 350
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
@@ -166,6 +169,7 @@ def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     assert run.name.startswith("RSSAC_") and model._tensorboard_run == str(run)
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_her_dict_observations_and_vecnormalize(tmp_path):
     from stable_baselines3 import HerReplayBuffer
     from stable_baselines3.common.envs import BitFlippingEnv

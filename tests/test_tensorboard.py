@@ -62,6 +62,7 @@ def accumulator(run: Path) -> EventAccumulator:
     return events
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_every_tag_is_written_and_the_last_values_are_the_formulas(trained):
     log_dir, models = trained
     for beta, model in models.items():
@@ -78,6 +79,7 @@ def test_every_tag_is_written_and_the_last_values_are_the_formulas(trained):
         assert 1 <= last["train/weight_ess"] <= 10
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_risk_layout_and_hparams_are_in_the_run(log_dir):
     events = accumulator(log_dir / "beta_-0.1_1")
     config = events.Tensors("custom_scalars__config__")

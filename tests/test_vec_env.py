@@ -309,6 +309,7 @@ def test_the_zoo_trains_through_the_native_vector_env_with_vec_env_gymnasium(tmp
     assert ExperimentManager.default_vec_env_cls is None  # rl_zoo3's hook is left as it was (DummyVecEnv next time)
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_our_batched_acrobot_is_gymnasiums_acrobot_step_for_step():
     from sb3_rsreinforce.envs.acrobot_vector import AcrobotVectorEnv
 

@@ -154,6 +154,7 @@ def test_the_runner_and_its_backends_know_no_study():
     }
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     parser = cli.build_parser(STUDIES)
     assert set(STUDIES) == {
