@@ -15,6 +15,7 @@ differences, each with its reason.
 """
 
 import argparse
+import fnmatch
 import importlib.util
 import json
 import os
@@ -27,51 +28,79 @@ from importlib import metadata
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-NOT_AN_IMAGE = "test_cnn.py::test_image_like_input"
-"""A CnnPolicy on observations that are not images: ours raise a ValueError at construction that names the fix
-(``check_policy_observations``), where SB3's NatureCNN fails an assert; the test expects the AssertionError."""
-EXPECTED = {
+NOT_AN_IMAGE = "test_cnn.py::test_image_like_input[True-*]"
+"""A CnnPolicy on float observations with ``normalize_images=True``: ours raise a ValueError at construction that
+names the fix (``check_policy_observations``), where SB3's NatureCNN fails an assert; the test expects the
+AssertionError. With ``normalize_images=False`` it trains, and passes."""
+NONZERO = "beta != 0"
+"""An expected failure only at ``beta != 0``: at ``beta == 0`` the member is its parent and passes."""
+EXPECTED: dict[str, dict[str, str | None]] = {
     "rsreinforce": {
         # learn(n) ends with whole episodes, so num_timesteps passes n (SB3 expects n exactly, or n + n_steps)
-        "test_save_load.py::test_set_env",
-        # evaluate_policy's "friendly error" test counts steps of a fixed-length rollout; ours ends with an episode
-        "test_callbacks.py::test_eval_friendly_error",
+        "test_save_load.py::test_set_env": None,
+        # EvalCallback's test with a VecNormalize eval env: it checks that the eval env's statistics were synchronised
+        # at the last evaluation; RSReinforce's learn(100) goes on to finish its episodes, and the training env's
+        # statistics move on after that evaluation
+        "test_callbacks.py::test_eval_friendly_error": None,
         # DummyMultidimensionalAction's episodes never end: a Monte Carlo gradient needs complete episodes, and
-        # RSReinforce says so in one line after episode_step_cap steps (SB3's on-policy algorithms bootstrap)
-        "test_spaces.py::test_action_spaces",
-        NOT_AN_IMAGE,
+        # RSReinforce says so in one line after episode_step_cap steps (SB3's on-policy algorithms bootstrap);
+        # Pendulum and CartPole pass
+        "test_spaces.py::test_action_spaces[env2-*]": None,
+        NOT_AN_IMAGE: None,
         # GAE's advantages and the value bootstrapped at a timeout: RSReinforce has neither (Monte Carlo returns of
         # whole episodes; its buffer's `advantages` are the exponential weights)
-        "test_gae.py::test_gae_computation",
-        "test_gae.py::test_infinite_horizon",
+        "test_gae.py::test_gae_computation": None,
+        "test_gae.py::test_infinite_horizon": None,
         # the rollout buffer must hold whole episodes: a plain RolloutBuffer is refused with a TypeError naming
         # EpisodeRolloutBuffer
-        "test_buffers.py::test_custom_rollout_buffer",
-        # budgets sized for A2C's bootstrapped update every 5 steps: 1200 steps are 12 episodes of 100 steps, one
-        # RSReinforce update (n_episodes=10); with 10 times the budget the Box case reaches 100 (threshold 90)
-        "test_identity.py::test_discrete",
-        "test_identity.py::test_continuous",
+        "test_buffers.py::test_custom_rollout_buffer": None,
+        # budgets sized for A2C's bootstrapped update every 5 steps: learn(1200) runs whole episodes of 100 steps
+        # until num_timesteps reaches the budget, 2000 steps and 2 RSReinforce updates (n_episodes=10); the first
+        # discrete identity env passes, the second at beta 0 only, the third and the Box one do not (with 10 times
+        # the budget the Box case reaches 100, threshold 90)
+        "test_identity.py::test_discrete[env1-*]": NONZERO,
+        "test_identity.py::test_discrete[env2-*]": None,
+        "test_identity.py::test_continuous": None,
     },
     "rsppo": {
         # SB3's warning names the class (self.__class__.__name__): "run RSPPO on the GPU", where the test matches
         # "run PPO on the GPU"; the rest of the test passes with the name changed
-        "test_run.py::test_ppo_warnings",
-        NOT_AN_IMAGE,
+        "test_run.py::test_ppo_warnings": None,
+        NOT_AN_IMAGE: None,
     },
     "rsdqn": {
         # reads the run folder DQN_1; ours is RSDQN_1 (learn's tb_log_name, as RSPPO's is RSPPO_1)
-        "test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep",
+        "test_callbacks.py::test_eval_callback_logs_are_written_with_the_correct_timestep": None,
         # one seed's success rate (> 0.9 after 1500 steps), which DQN itself reaches at seed 0 only: at seeds 0 to 3,
         # DQN 0.92, 0.62, 0.14, 0.72 (mean 0.60) and RSDQN at beta -0.01 0.44, 0.96, 0.84, 0.72 (mean 0.74);
         # at beta 0 RSDQN is DQN and passes
-        "test_her.py::test_performance_her",
-        NOT_AN_IMAGE,
+        "test_her.py::test_performance_her": NONZERO,
+        NOT_AN_IMAGE: None,
     },
-    "rssac": {NOT_AN_IMAGE},
-    "rstd3": {NOT_AN_IMAGE},
-    "rsddpg": set(),  # SB3's test_cnn.py builds TD3, not DDPG
+    "rssac": {NOT_AN_IMAGE: None},
+    "rstd3": {NOT_AN_IMAGE: None},
+    "rsddpg": {},  # SB3's test_cnn.py builds TD3, not DDPG
 }
-"""Per algorithm, the tests (file::name, any parameters) that fail by design, each with its reason."""
+"""Per algorithm, the tests that fail by design, each with its reason, and at which betas (None: every beta). A pattern
+with brackets excuses the parametrized cases it matches (fnmatch on ``file::name[ids]``); one without, every case of
+the test."""
+
+
+def excused(test: str, pattern: str) -> bool:
+    """
+    :return: whether the failed ``test`` (``file::name[ids]``) is one that ``pattern`` excuses: the same test, and with
+        brackets, ids that match the pattern's (fnmatch, ``*`` for any algorithm's class)
+    """
+    name, _, ids = test.partition("[")
+    expected_name, brackets, expected_ids = pattern.partition("[")
+    if name != expected_name:
+        return False
+    return not brackets or fnmatch.fnmatchcase(ids.removesuffix("]"), expected_ids.removesuffix("]"))
+
+
+def expected_at(algo: str, beta: float) -> list[str]:
+    """:return: the patterns of ``algo``'s expected failures at ``beta``"""
+    return [pattern for pattern, betas in EXPECTED[algo].items() if betas is None or (betas == NONZERO and beta != 0)]
 
 
 def sb3_tests(folder: Path) -> Path:
@@ -89,18 +118,17 @@ def run(tests: Path, files: list[str], algo: str, beta: float) -> dict:
     """Run ``files`` with ``algo`` in its parent's place; :return: the counts and the failed tests"""
     environment = {**os.environ, "SB3_SUITE_ALGO": algo, "SB3_SUITE_BETA": str(beta), "MPLBACKEND": "Agg"}
     environment["PYTHONPATH"] = os.pathsep.join([str(HERE), environment.get("PYTHONPATH", "")])
-    command = [sys.executable, "-m", "pytest", "-p", "sb3_suite_plugin", "-p", "no:cacheprovider", "-q", "-rf"]
+    command = [sys.executable, "-m", "pytest", "-p", "sb3_suite_plugin", "-p", "no:cacheprovider", "-q", "-rfE"]
     command += ["-o", "addopts=", "--rootdir", str(tests), *files]
     result = subprocess.run(command, cwd=tests, env=environment, capture_output=True, text=True)
-    counts = {
-        kind: int(number) for number, kind in re.findall(r"(\d+) (passed|failed|deselected|skipped|error)", result.stdout)
-    }
-    failed = sorted(set(re.findall(r"^FAILED (\S+?)(?:\[|\s|$)", result.stdout, flags=re.M)))
-    failed += sorted(set(re.findall(r"^ERROR (\S+?)(?:\[|\s|$)", result.stdout, flags=re.M)))
+    summary = result.stdout.strip().splitlines()[-1] if result.stdout.strip() else ""
+    counts = {kind: int(number) for number, kind in re.findall(r"(\d+) (passed|failed|deselected|skipped|error)", summary)}
+    # -rfE: a line for every failure and every error (an error in a fixture or at collection is not a pass)
+    failed = sorted(set(re.findall(r"^(?:FAILED|ERROR) (\S+(?:\[[^\]]*\])?)", result.stdout, flags=re.M)))
     if result.returncode not in (0, 1):  # 1: tests failed; anything else: pytest itself did not run them
         output = result.stdout[-3000:] + result.stderr[-3000:]
         sys.exit(f"tests/sb3_suite.py: error: pytest exited with {result.returncode}:\n{output}")
-    return {"algo": algo, "beta": beta, **counts, "failed_tests": failed, "tail": result.stdout.strip().splitlines()[-1]}
+    return {"algo": algo, "beta": beta, **counts, "failed_tests": failed, "tail": summary}
 
 
 NEEDED = {"ale_py": "ale-py", "pandas": "pandas", "matplotlib": "matplotlib"}
@@ -126,21 +154,29 @@ def main() -> None:
                 results.append(run(tests, files, algo, beta))
                 row = results[-1]
                 print(f"{algo} at beta {beta:g}: {row['tail']}", flush=True)
-    unexpected = []
-    print("\n| algo | beta | passed | failed | skipped | failed tests |\n| --- | --- | --- | --- | --- | --- |")
+    unexpected, stale = [], []
+    print("\n| algo | beta | passed | failed | errors | skipped | failed tests |\n| --- | --- | --- | --- | --- | --- | --- |")
     for row in results:
         names = ", ".join(row["failed_tests"]) or "-"
-        numbers = " | ".join(str(row.get(kind, 0)) for kind in ("passed", "failed", "skipped"))
+        numbers = " | ".join(str(row.get(kind, 0)) for kind in ("passed", "failed", "error", "skipped"))
         print(f"| {row['algo']} | {row['beta']:g} | {numbers} | {names} |")
-        unexpected += [
-            f"{row['algo']} (beta {row['beta']:g}): {name}"
-            for name in row["failed_tests"]
-            if name not in EXPECTED[row["algo"]]
+        patterns = expected_at(row["algo"], row["beta"])
+        where = f"{row['algo']} (beta {row['beta']:g})"
+        unexpected += [f"{where}: {name}" for name in row["failed_tests"] if not any(excused(name, p) for p in patterns)]
+        stale += [  # an expected failure of a file that ran, which failed nowhere: it passes now, or it is misnamed
+            f"{where}: {pattern}"
+            for pattern in patterns
+            if pattern.split("::")[0] in files and not any(excused(name, pattern) for name in row["failed_tests"])
         ]
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
+    problems = []
     if unexpected:
-        sys.exit("tests/sb3_suite.py: error: failures beyond the expected ones:\n  " + "\n  ".join(unexpected))
+        problems.append("failures beyond the expected ones:\n  " + "\n  ".join(unexpected))
+    if stale:
+        problems.append("expected failures that did not fail (mend EXPECTED):\n  " + "\n  ".join(stale))
+    if problems:
+        sys.exit("tests/sb3_suite.py: error: " + "\n".join(problems))
 
 
 if __name__ == "__main__":

@@ -350,3 +350,11 @@ def test_loading_a_file_another_algorithm_saved_names_both_in_one_line(tmp_path)
         assert message.startswith(f"{algorithm.__name__}.load: ") and f"was saved by {writer} (" in message
         assert message.endswith(f"load it with {writer}.load") and len(message.splitlines()) == 1
     assert RSPPO.load(tmp_path / "rsppo").beta == -0.01 and isinstance(RSReinforce.load(tmp_path / "rsreinforce"), RSReinforce)
+
+
+def test_a_subclass_of_a_member_loads_the_members_files(tmp_path):
+    class MyRSDQN(RSDQN):
+        pass
+
+    RSDQN("MlpPolicy", "CartPole-v1", seed=0).save(tmp_path / "rsdqn")
+    assert isinstance(MyRSDQN.load(tmp_path / "rsdqn"), MyRSDQN)  # its name is not RSDQN's, its family is

@@ -200,7 +200,10 @@ class CheckedInputs(BaseAlgorithm):
                 )
             keys = saved_data_keys(path)
             writer = saved_by(keys, saved) if keys is not None and saved is not None else None
-            if writer is not None and cls.__name__ not in writer.split(" or "):
+            # our algorithms among the class's bases: a user's subclass of RSDQN loads RSDQN's files (SB3's parents are
+            # bases too, but their files have no beta)
+            ours = {base.__name__ for base in cls.__mro__ if base.__module__.startswith("sb3_rsreinforce.")}
+            if writer is not None and not ours & set(writer.split(" or ")):
                 hint = "a risk-neutral model, with no beta" if "beta" not in (keys or ()) else "another algorithm's"
                 raise TypeError(
                     f"{cls.__name__}.load: {str(path)!r} was saved by {writer} ({hint}), not by {cls.__name__}: "
