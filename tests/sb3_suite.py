@@ -133,18 +133,25 @@ def run(tests: Path, files: list[str], algo: str, beta: float) -> dict:
 
 NEEDED = {"ale_py": "ale-py", "pandas": "pandas", "matplotlib": "matplotlib"}
 """What SB3's test files import beyond our dev extra (``ale_py``: test_utils.py's Atari envs), by module and package."""
+NEEDED_BY = {"ale_py": "test_utils.py"}
+"""The one file that needs a module, where only one does: without it, the module is not needed."""
 
 
 def main() -> None:
-    missing = [package for module, package in NEEDED.items() if importlib.util.find_spec(module) is None]
-    if missing:
-        sys.exit(f"tests/sb3_suite.py: error: SB3's tests import what is not installed: pip install {' '.join(missing)}")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", choices=sorted(EXPECTED), default=sorted(EXPECTED))
     parser.add_argument("--betas", nargs="+", type=float, default=[-0.01, 0.0])
     parser.add_argument("--files", nargs="+", default=None, help="SB3's test files to run (default: every one)")
     parser.add_argument("--json", type=Path, default=None, help="write the counts and failures here")
     args = parser.parse_args()
+    needed = {
+        module: package
+        for module, package in NEEDED.items()
+        if args.files is None or NEEDED_BY.get(module) in (None, *args.files)
+    }
+    missing = [package for module, package in needed.items() if importlib.util.find_spec(module) is None]
+    if missing:
+        sys.exit(f"tests/sb3_suite.py: error: SB3's tests import what is not installed: pip install {' '.join(missing)}")
     results = []
     with tempfile.TemporaryDirectory(prefix="sb3-tests-") as folder:
         tests = sb3_tests(Path(folder))
