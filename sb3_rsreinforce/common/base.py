@@ -6,10 +6,10 @@ that is not a path, a negative ``learn`` budget).
 
 import io
 import json
-import warnings
 import numbers
 import os
 import pathlib
+import warnings
 import zipfile
 from typing import Any, TypeVar
 
@@ -29,20 +29,32 @@ from sb3_rsreinforce.common.checks import (
 SelfCheckedInputs = TypeVar("SelfCheckedInputs", bound="CheckedInputs")
 
 
-def saved_policy_class(path: str | os.PathLike) -> type | None:
+def saved_data(path: str | os.PathLike) -> dict[str, Any] | None:
     """
     :param path: a file written by SB3's ``save`` (with or without ``.zip``)
-    :return: the policy class it holds, read from its ``data`` entry alone (no parameters loaded); None where that
-        cannot be read (not a zip, or a class that does not unpickle here: SB3's ``load`` then says why)
+    :return: its ``data`` entry as JSON (no parameters loaded), or None where it cannot be read (SB3's ``load`` then
+        says why)
     """
-    from stable_baselines3.common.save_util import json_to_data
-
     file = pathlib.Path(path)
     if not file.is_file():
         file = file.with_name(file.name + ".zip")
     try:
         with zipfile.ZipFile(file) as archive:
-            entry = json.loads(archive.read("data")).get("policy_class")
+            data = json.loads(archive.read("data"))
+    except Exception:  # anything SB3's own load reports better
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def saved_policy_class(data: dict[str, Any]) -> type | None:
+    """
+    :param data: :func:`saved_data` of a file
+    :return: the policy class it holds, or None where it does not unpickle here (SB3's ``load`` then says why)
+    """
+    from stable_baselines3.common.save_util import json_to_data
+
+    entry = data.get("policy_class")
+    try:
         policy_class = json_to_data(json.dumps({"policy_class": entry})).get("policy_class") if entry else None
     except Exception:  # anything SB3's own load reports better
         return None
@@ -54,24 +66,12 @@ def article(word: str) -> str:
     return "an" if word[:1].lower() in "aeiou" else "a"
 
 
-def saved_data_keys(path: str | os.PathLike) -> set[str] | None:
-    """:return: the names of the attributes in a saved model's ``data`` entry, or None where it cannot be read"""
-    file = pathlib.Path(path)
-    if not file.is_file():
-        file = file.with_name(file.name + ".zip")
-    try:
-        with zipfile.ZipFile(file) as archive:
-            return set(json.loads(archive.read("data")))
-    except Exception:  # anything SB3's own load reports better
-        return None
-
-
 def saved_by(keys: set[str], policy_class: type) -> str:
     """
     Which algorithm wrote a saved model, from its policy class and the attributes it saved: every member of ours saves
     ``beta``, SB3's algorithms do not; RSReinforce saves ``n_episodes``, RSPPO and PPO ``n_epochs``.
 
-    :param keys: :func:`saved_data_keys`
+    :param keys: the attributes of :func:`saved_data`
     :param policy_class: :func:`saved_policy_class`
     :return: the algorithm's name (``"TD3 or DDPG"`` where the file cannot tell them apart)
     """
@@ -83,7 +83,7 @@ def saved_by(keys: set[str], policy_class: type) -> str:
     if issubclass(policy_class, ActorCriticPolicy):
         if "n_episodes" in keys:
             return "RSReinforce"
-        return ("RSPPO" if ours else "PPO") if "n_epochs" in keys else ("RSA2C" if ours else "A2C")
+        return ("RSPPO" if ours else "PPO") if "n_epochs" in keys else "A2C"
     if issubclass(policy_class, DQNPolicy):
         return "RSDQN" if ours else "DQN"
     if issubclass(policy_class, SACPolicy):
@@ -182,7 +182,8 @@ class CheckedInputs(BaseAlgorithm):
         """
         check_model_path(path)
         if isinstance(path, (str, os.PathLike)) and not (custom_objects or {}).get("policy_class"):
-            saved = saved_policy_class(path)
+            data = saved_data(path)
+            saved = saved_policy_class(data) if data is not None else None
             # each of our policies, and the SB3 policy it extends (RSDQNPolicy: DQNPolicy, which older RSDQN files hold)
             accepted = tuple(
                 {
@@ -198,13 +199,13 @@ class CheckedInputs(BaseAlgorithm):
                     f"({saved.__module__}), not a policy of "
                     f"{cls.__name__} ({names}): load it with the algorithm that saved it"
                 )
-            keys = saved_data_keys(path)
-            writer = saved_by(keys, saved) if keys is not None and saved is not None else None
+            keys = set(data) if data is not None else set()
+            writer = saved_by(keys, saved) if saved is not None else None
             # our algorithms among the class's bases: a user's subclass of RSDQN loads RSDQN's files (SB3's parents are
             # bases too, but their files have no beta)
             ours = {base.__name__ for base in cls.__mro__ if base.__module__.startswith("sb3_rsreinforce.")}
             if writer is not None and not ours & set(writer.split(" or ")):
-                hint = "a risk-neutral model, with no beta" if "beta" not in (keys or ()) else "another algorithm's"
+                hint = "a risk-neutral model, with no beta" if "beta" not in keys else "another algorithm's"
                 raise TypeError(
                     f"{cls.__name__}.load: {str(path)!r} was saved by {writer} ({hint}), not by {cls.__name__}: "
                     f"load it with {writer.split(' or ')[0]}.load"
