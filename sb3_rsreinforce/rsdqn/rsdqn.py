@@ -12,7 +12,7 @@ from stable_baselines3.dqn.policies import DQNPolicy
 
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool
-from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning
+from sb3_rsreinforce.common.entropic import critic_loss, log_partition_loss, preconditioning, proximal_term
 from sb3_rsreinforce.common.options import CriticOptions
 from sb3_rsreinforce.common.torch_utils import checked_critic_gradient_norm
 from sb3_rsreinforce.common.risk_logging import RiskLogging
@@ -238,7 +238,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
             if options.proximal_weight:
                 with th.no_grad():  # the target network's own value at (s, a)
                     anchors = th.gather(self.q_net_target(replay_data.observations), 1, actions)
-                loss = loss + options.proximal_weight * ((current_q_values - anchors) ** 2).mean()
+                loss = loss + proximal_term(current_q_values, anchors, options.proximal_weight)
             losses.append(loss.item())
             if fit is not None:
                 fits.append(fit.detach())
