@@ -143,3 +143,13 @@ def test_rescaled_weights_with_the_default_baseline_train_on_huge_returns_and_sa
         model.learn(200)
     assert abs(model.logger.name_to_value["train/weight_mean"]) <= 1.0  # in the rescaled units, as the weights
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_a_non_finite_return_is_the_same_clear_error_with_or_without_the_rescaled_baseline():
+    from sb3_rsreinforce.common.options import WeightOptions
+    from sb3_rsreinforce.common.weights import step_weights
+
+    rewards = np.array([1.0, np.nan, 2.0])
+    for options in (WeightOptions(), WeightOptions(rescale_weights=True), WeightOptions(baseline=None, rescale_weights=True)):
+        with pytest.raises(ExponentialWeightError, match="non-finite returns in the batch"):
+            step_weights(rewards, [3], 0.9, -0.5, options)

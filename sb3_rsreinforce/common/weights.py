@@ -24,9 +24,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sb3_rsreinforce.common.errors import FLOAT32_MAX, ExponentialWeightError
 from sb3_rsreinforce.common.options import LOSS_NORMALIZATIONS, WeightOptions
 
-from sb3_rsreinforce.common.errors import FLOAT32_MAX, ExponentialWeightError
+
+def _check_finite(returns: np.ndarray, beta: float) -> None:
+    """:raises ExponentialWeightError: a return of the batch is not finite (the env's rewards are)"""
+    if not np.all(np.isfinite(returns)):
+        raise ExponentialWeightError(f"non-finite returns in the batch (beta={beta}): check the environment's rewards")
 
 
 def _check_lengths(n_steps: int, episode_lengths: Sequence[int] | np.ndarray) -> np.ndarray:
@@ -92,7 +97,8 @@ def log_abs_expm1(x: np.ndarray) -> np.ndarray:
     """``log |exp(x) - 1|`` without overflow or cancellation (``-inf`` at 0), float64."""
     x = np.asarray(x, dtype=np.float64)
     with np.errstate(divide="ignore"):
-        return np.where(x > 0, x + np.log(-np.expm1(-np.abs(x))), np.log(-np.expm1(-np.abs(x))))
+        below_one = np.log(-np.expm1(-np.abs(x)))  # log(1 - exp(-|x|)): log |expm1(x)| for x < 0
+    return np.where(x > 0, x + below_one, below_one)
 
 
 def centred_weights(returns: np.ndarray, beta: float, baseline: float) -> tuple[np.ndarray, float]:
@@ -102,12 +108,14 @@ def centred_weights(returns: np.ndarray, beta: float, baseline: float) -> tuple[
     weights' units overflows. One positive factor per batch: the gradient's direction is that of ``w - b``. At the
     centring baseline ``b = beta`` it is ``beta * expm1(beta * R)``, exact even where ``exp(beta * R)`` is near 1.
 
-    :param returns: returns ``R``, non-empty, finite
+    :param returns: returns ``R``, non-empty
     :param beta: risk parameter
     :param baseline: the constant ``b``
     :return: the rescaled centred weights, in ``[-1, 1]``, and ``log max |w - b|`` (0.0 when every one is 0)
+    :raises ExponentialWeightError: a return that is not finite
     """
     returns = np.asarray(returns, dtype=np.float64)
+    _check_finite(returns, beta)
     if beta == 0:
         centred = returns - baseline
         largest = float(np.max(np.abs(centred)))
@@ -156,8 +164,7 @@ def exponential_weights(returns: np.ndarray, beta: float, rescale_weights: bool 
     returns = np.asarray(returns, dtype=np.float64)
     if returns.size == 0:
         return returns.copy()
-    if not np.all(np.isfinite(returns)):
-        raise ExponentialWeightError(f"non-finite returns in the batch (beta={beta}): check the environment's rewards")
+    _check_finite(returns, beta)
     if beta == 0:
         return returns / np.exp(weight_log_scale(returns, beta)) if rescale_weights else returns.copy()
 
