@@ -86,7 +86,7 @@ def draw_weights(axis: Any, name: str, scalars: dict[str, tuple[list[int], list[
         if tag in scalars:
             axis.plot(*scalars[tag], label=label)
     axis.set_title(f"{name}: exponential weights")
-    axis.set_ylabel(f"weight w_t per batch ({units})")
+    axis.set_ylabel(f"weight w_t per batch\n({units})")
     axis.grid(alpha=0.3)
     if ESS_TAG not in scalars:
         return []
