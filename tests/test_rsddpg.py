@@ -10,7 +10,6 @@ from stable_baselines3 import DDPG
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_rsreinforce import RSDDPG
-from sb3_rsreinforce.common.entropic import critic_loss
 from sb3_rsreinforce.envs import GaussianChoiceEnv
 
 SMALL = {
@@ -41,27 +40,37 @@ def test_ddpgs_positional_call_and_its_settings_of_td3s_tricks_mean_the_same_for
 
 
 def test_one_update_fits_the_critic_by_the_linex_loss_without_smoothing_noise():
-    # DDPG's target (no smoothing: the noise is clipped to 0), one critic, the family's LinEx loss: one Adam step of
-    # that loss from the same networks gives the same critic, to float precision.
+    # DDPG's target (no smoothing: the noise is clipped to 0), one critic, the LinEx loss written out: one SGD step of
+    # that loss from the same networks gives the same critic, to float precision. SGD, not Adam: a first Adam step is
+    # the learning rate times the gradient's sign, the same for any loss whose slopes have the same signs.
     model = RSDDPG("MlpPolicy", "Pendulum-v1", beta=-0.5, **{**SMALL, "learning_starts": 0}).learn(64)
     data = model.replay_buffer.sample(32)
-    critic = copy.deepcopy(model.critic)
-    optimizer = th.optim.Adam(critic.parameters(), lr=1e-3)
+    rate = model.lr_schedule(1.0)
+    critic, start = copy.deepcopy(model.critic), copy.deepcopy(model.critic)
+    optimizer = th.optim.SGD(critic.parameters(), lr=rate)
     with th.no_grad():
         next_q = model.critic_target(data.next_observations, model.actor_target(data.next_observations))[0]
         target = data.rewards + (1 - data.dones) * model.gamma * next_q
-    loss = critic_loss(target - critic(data.observations, data.actions)[0], -0.5)
+    errors = target - critic(data.observations, data.actions)[0]
+    loss = (2 * (th.exp(-0.5 * errors) - 1 + 0.5 * errors) / 0.25).mean()
     optimizer.zero_grad()
     loss.backward()
     optimizer.step()
     state = {key: value.clone() for key, value in model.critic.state_dict().items()}
-    model.critic.optimizer = th.optim.Adam(model.critic.parameters(), lr=1e-3)
-    model.actor.optimizer = th.optim.Adam(model.actor.parameters(), lr=0.0)
+    model.critic.optimizer = th.optim.SGD(model.critic.parameters(), lr=rate)
+    model.actor.optimizer = th.optim.SGD(model.actor.parameters(), lr=0.0)
     model.replay_buffer.sample = lambda *args, **kwargs: data  # type: ignore[method-assign]
     model.train(gradient_steps=1, batch_size=32)
     for name, value in critic.state_dict().items():
         assert not th.equal(value, state[name])
         assert th.allclose(model.critic.state_dict()[name], value, atol=1e-6), name
+    # and it tells the LinEx step from DDPG's: an MSE step moves the critic elsewhere (measured: 0.22 apart at the most)
+    mse = ((target - start(data.observations, data.actions)[0]) ** 2).mean()
+    mse.backward()
+    with th.no_grad():
+        pairs = zip(start.parameters(), model.critic.parameters(), strict=True)
+        apart = max((value - rate * value.grad - mine).abs().max().item() for value, mine in pairs)
+    assert apart > 1e-4
 
 
 @pytest.mark.slow

@@ -2,6 +2,7 @@
 the actor's update against the exact gradient, the optimum it learns on a continuous task, SB3's contract and clear
 errors."""
 
+import copy
 import math
 
 import gymnasium as gym
@@ -85,6 +86,71 @@ def test_the_soft_linex_iteration_with_the_next_action_inside_converges_to_the_s
         assert (np.max(np.abs(step)) > 0.05) if moved else (np.max(np.abs(step)) < 1e-9)
     hard = entropic_optimum(model, beta, gamma)
     assert np.all(optimum >= hard - 1e-9) and np.max(optimum - hard) > 0.05  # the entropy bonus is worth something
+
+
+def linex(errors: th.Tensor, beta: float) -> th.Tensor:
+    """The LinEx loss by its formula, 2 (exp(beta u) - 1 - beta u) / beta^2, element by element."""
+    return 2 * (th.exp(beta * errors) - 1 - beta * errors) / beta**2
+
+
+@pytest.mark.slow  # 2 CPU-s
+def test_one_update_at_beta_away_from_zero_is_the_hand_built_one():
+    # SAC's step at beta -0.5, rebuilt from its parts on copies of the networks, with the same random draws: the
+    # temperature's step first, then the twin critics fitted to r + gamma (min Q_target(s', a') - alpha log pi(a'|s'))
+    # by the LinEx loss written out (summed over the critics and halved, as SAC sums and halves its MSEs), then the
+    # actor's step on the updated critics, then the target networks' Polyak step at tau.
+    model = RSSAC("MlpPolicy", "Pendulum-v1", beta=-0.5, **{**SMALL, "learning_starts": 0}).learn(64)
+    data = model.replay_buffer.sample(32)
+    rate = model.lr_schedule(1.0)
+    actor, critic, critic_target = (copy.deepcopy(net) for net in (model.actor, model.critic, model.critic_target))
+    start = copy.deepcopy(model.critic)
+    log_alpha = model.log_ent_coef.detach().clone().requires_grad_(True)
+    optimizers = [th.optim.SGD(params, lr=rate) for params in (actor.parameters(), critic.parameters(), [log_alpha])]
+    model.actor.optimizer, model.critic.optimizer, model.ent_coef_optimizer = (
+        th.optim.SGD(params, lr=rate) for params in (model.actor.parameters(), model.critic.parameters(), [model.log_ent_coef])
+    )  # SGD: a first Adam step is lr times the gradient's sign, the same for any loss of the same slopes' signs
+
+    th.manual_seed(7)
+    actions, log_prob = actor.action_log_prob(data.observations)
+    alpha = th.exp(log_alpha.detach())
+    alpha_loss = -(log_alpha * (log_prob.reshape(-1, 1) + model.target_entropy).detach()).mean()
+    optimizers[2].zero_grad()
+    alpha_loss.backward()
+    optimizers[2].step()
+    with th.no_grad():
+        next_actions, next_log_prob = actor.action_log_prob(data.next_observations)
+        q1, q2 = critic_target(data.next_observations, next_actions)
+        soft = th.minimum(q1, q2) - alpha * next_log_prob.reshape(-1, 1)
+        targets = data.rewards + (1 - data.dones) * model.gamma * soft
+    critic_loss = 0.5 * sum(linex(targets - q, -0.5).mean() for q in critic(data.observations, data.actions))
+    optimizers[1].zero_grad()
+    critic_loss.backward()
+    optimizers[1].step()
+    actor_loss = (alpha * log_prob.reshape(-1, 1) - th.minimum(*critic(data.observations, actions))).mean()
+    optimizers[0].zero_grad()
+    actor_loss.backward()
+    optimizers[0].step()
+    with th.no_grad():
+        for target, online in zip(critic_target.parameters(), critic.parameters(), strict=True):
+            target.mul_(1 - model.tau).add_(model.tau * online)
+
+    before = {name: value.clone() for name, value in model.policy.state_dict().items()}
+    model.replay_buffer.sample = lambda *args, **kwargs: data  # type: ignore[method-assign]
+    th.manual_seed(7)
+    model.train(gradient_steps=1, batch_size=32)
+    for mine, hand in ((model.actor, actor), (model.critic, critic), (model.critic_target, critic_target)):
+        for name, value in hand.state_dict().items():
+            assert th.allclose(mine.state_dict()[name], value, atol=1e-6), name
+    assert model.log_ent_coef.item() == pytest.approx(log_alpha.item(), abs=1e-7)
+    changed = [name for name, value in model.policy.state_dict().items() if not th.equal(value, before[name])]
+    assert any(name.startswith("actor.") for name in changed) and any(name.startswith("critic.") for name in changed)
+    # the check tells the LinEx step from SAC's: the same step with SAC's MSE moves the critics elsewhere
+    mse = 0.5 * sum(((targets - q) ** 2).mean() for q in start(data.observations, data.actions))
+    mse.backward()
+    with th.no_grad():
+        pairs = zip(start.parameters(), model.critic.parameters(), strict=True)
+        apart = max((value - rate * value.grad - mine).abs().max().item() for value, mine in pairs)
+    assert apart > 1e-4  # measured: 0.033, against the tolerance of 1e-6 above
 
 
 @pytest.mark.parametrize("gamma", [1.0, 0.9])
