@@ -8,6 +8,8 @@ RSSAC's: ``Q(s, a) = (1/beta) log E[exp(beta (r + gamma V(s')))]`` and
 ``V(s) = (1/beta) log E_{a~pi}[exp(beta (Q(s, a) - alpha log pi(a|s)))]``, evaluated by iterating it in torch, so
 autograd gives the exact gradient of ``E_{s0}[V(s0)]``. SAC's actor update is ``-grad sum_s d(s) E_pi[alpha log pi -
 Q(s, .)]`` with ``Q`` held fixed, ``d`` the discounted state visitation: at ``beta = 0`` the two are equal.
+This module builds that update itself, from the maths, not from the package; that RSSAC's own ``train`` takes
+exactly this actor step is checked on RSSAC, by the hand-built step in ``tests/test_rssac.py``.
 
     python tests/soft_mdp.py    # the table of docs/modules/rssac.md
 """

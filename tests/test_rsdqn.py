@@ -1,5 +1,6 @@
-"""RSDQN: DQN exactly at beta = 0, the LinEx critic's exact fixed point (tabular, against the DP), the certainty
-equivalents it learns, SB3's contract and clear errors."""
+"""RSDQN: DQN exactly at beta = 0, the LinEx maths' exact fixed point (tabular, against the DP), the certainty
+equivalents it learns, SB3's contract and clear errors. RSDQN's own train on a tabular critic:
+tests/test_tabular_critics.py."""
 
 import math
 

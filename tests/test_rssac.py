@@ -1,6 +1,6 @@
-"""RSSAC: SAC exactly at beta = 0, the soft LinEx critic's exact fixed point (tabular, against a soft entropic DP),
-the actor's update against the exact gradient, the optimum it learns on a continuous task, SB3's contract and clear
-errors."""
+"""RSSAC: SAC exactly at beta = 0, the soft LinEx maths' exact fixed point (tabular, against a soft entropic DP), one
+update of RSSAC's own built by hand, the actor's direction against the exact gradient, the optimum it learns on a
+continuous task, SB3's contract and clear errors. RSSAC's own train on a tabular critic: tests/test_tabular_critics.py."""
 
 import copy
 import math
