@@ -175,7 +175,17 @@ def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(bet
     model.learn(3000)  # untrained (measured): Q = (0.477, -0.383), 0.52 or more from the certainty equivalents
     with th.no_grad():
         q = model.q_net(th.ones(1, 1)).numpy()[0]
-    np.testing.assert_allclose(q, RiskyChoiceEnv().certainty_equivalents(beta), atol=0.1)  # CE: 1.0 and 0.61 or 1.54
+    # The LinEx fit's fixed point is the buffer's own certainty equivalent of the risky arm's n rewards: by the delta
+    # method its standard error is sd(exp(beta R)) / (sqrt(n) |beta| E[exp(beta R)]) (0.039 at beta -1, n about 450;
+    # 0.021 at 0.5, n about 2550). The tolerance is 5 of them: over seeds 0-9 the errors reach 3.4 and 4.6 standard
+    # errors (SGD's own noise adds to the sample's), and the untrained Q is 13 or more of them away.
+    env = RiskyChoiceEnv()
+    n = int((model.replay_buffer.actions[: model.replay_buffer.size()] == RiskyChoiceEnv.RISKY).sum())
+    weights = np.exp(beta * np.array([env.risky_low, env.risky_high]))
+    probabilities = np.array([1 - env.risky_prob, env.risky_prob])
+    mean = probabilities @ weights
+    standard_error = np.sqrt(probabilities @ (weights - mean) ** 2 / n) / (abs(beta) * mean)
+    np.testing.assert_allclose(q, env.certainty_equivalents(beta), atol=5 * standard_error)  # CE: 1.0 and 0.61 or 1.54
     assert np.argmax(q) == preferred and model.predict(np.ones(1), deterministic=True)[0] == preferred
 
 
