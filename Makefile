@@ -35,7 +35,7 @@ doc-screenshots:
 
 # opt-in, slow (12 min; pip install ale-py): every SB3 test file with RSReinforce, RSPPO, RSDQN, RSSAC and RSTD3 in their parents' places
 sb3-tests:
-	python tests/sb3_suite.py
+	python tests/sb3_suite.py --json docs/results/sb3_suite.json
 
 ci:
 	bash .ci/run

@@ -142,7 +142,9 @@ def main() -> None:
     parser.add_argument("--algos", nargs="+", choices=sorted(EXPECTED), default=sorted(EXPECTED))
     parser.add_argument("--betas", nargs="+", type=float, default=[-0.01, 0.0])
     parser.add_argument("--files", nargs="+", default=None, help="SB3's test files to run (default: every one)")
-    parser.add_argument("--json", type=Path, default=None, help="write the counts and failures here")
+    parser.add_argument(
+        "--json", type=Path, default=None, help="write the counts and failures here (make sb3-tests: the docs')"
+    )
     args = parser.parse_args()
     needed = {
         module: package
@@ -175,8 +177,9 @@ def main() -> None:
             for pattern in patterns
             if pattern.split("::")[0] in files and not any(excused(name, pattern) for name in row["failed_tests"])
         ]
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=2))
+    if args.json:  # the docs' counts are read from this file (tests/test_docs.py)
+        document = {"stable_baselines3": metadata.version("stable-baselines3"), "files": files, "results": results}
+        args.json.write_text(json.dumps(document, indent=2) + "\n")
     problems = []
     if unexpected:
         problems.append("failures beyond the expected ones:\n  " + "\n  ".join(unexpected))
