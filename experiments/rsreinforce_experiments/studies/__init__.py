@@ -17,6 +17,7 @@ from rsreinforce_experiments.studies import (
     execution_options,
     gaussian_choice,
     highway,
+    known_optima,
     paper,
     risky_layouts,
     risky_path,
@@ -66,5 +67,6 @@ STUDIES: dict[str, Command] = {
     "risky-layouts": command(risky_layouts),
     "critic-divergence": command(critic_divergence),
     "highway": command(highway),
+    "known-optima": command(known_optima),
 }
 """Every study by its command name."""

@@ -1,0 +1,69 @@
+"""The known-optima study: its runs (every member on the tasks its action space allows, one budget per member), its
+measure by hand, and one tiny run end to end."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rsreinforce_experiments import cli
+from rsreinforce_experiments.studies import STUDIES, known_optima
+from rsreinforce_experiments.studies.risky_layouts import kept_layouts, layout_betas
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_each_task_gets_the_members_its_action_space_allows_with_one_budget_each():
+    args = cli.build_parser(STUDIES).parse_args(["known-optima", "--seeds", "1"])
+    runs = known_optima.runs(args)
+    members = {task: {run.member for run in runs if run.task == task} for task in known_optima.TASKS}
+    assert members["layout35"] == members["risky_choice"] == {"rsreinforce", "rsppo", "rsdqn"}
+    assert members["linear_quadratic"] == members["gaussian_choice"] == {"rsreinforce", "rsppo", "rssac", "rstd3", "rsddpg"}
+    assert members["execution"] == members["execution6"] == set(known_optima.MEMBERS)
+    for member in known_optima.MEMBERS:
+        assert {run.timesteps for run in runs if run.member == member} == {known_optima.BUDGETS[member]}
+    assert len(runs) == 85 and len({run.name for run in runs}) == 85
+    assert {run.label for run in runs if run.task == "layout36"} == {"above", "below"}
+
+
+def test_the_layouts_are_fresh():
+    # kept, and none of the risky-layouts study's (benchmark 2a's own layout is never kept)
+    committed = json.loads((ROOT / "docs/results/risk/risky_layouts/summary.json").read_text())["layouts"]
+    assert set(map(str, known_optima.LAYOUTS)).isdisjoint(committed) and len(committed) == 20
+    assert all(layout_betas(seed) is not None for seed in known_optima.LAYOUTS)
+
+
+@pytest.mark.slow
+def test_the_layouts_are_the_kept_ones_after_the_risky_layouts_studys():
+    assert list(known_optima.LAYOUTS) == kept_layouts(23)[20:]
+
+
+def test_the_share_is_0_at_the_optimum_1_at_the_reference_and_capped():
+    assert known_optima.share(-1.0, -1.0, -3.0) == 0.0 and known_optima.share(-1.0, -3.0, -3.0) == 1.0
+    assert known_optima.share(-1.0, -2.0, -3.0) == 0.5
+    assert known_optima.share(-1.0, -100.0, -3.0) == known_optima.SHARE_CAP
+    assert known_optima.share(-1.0, -math.inf, -3.0) == known_optima.SHARE_CAP
+    assert known_optima.share(-1.0, -2.0, -1.0) is None  # the reference is the optimum
+
+
+@pytest.mark.slow
+def test_one_tiny_run_per_kind_of_task_end_to_end(tmp_path):
+    # an untrained-like budget: each record holds its share before and after learning, within the cap
+    args = cli.build_parser(STUDIES).parse_args(
+        ["known-optima", "--seeds", "1", "--budget-scale", "0.005", "--members", "rsppo", "rstd3",
+         "--tasks", "risky_choice", "linear_quadratic", "execution6"]
+    )  # fmt: skip
+    records = [run.train(tmp_path) | {"seconds": 1.0} for run in known_optima.runs(args)]
+    assert {record["spec"]["task"] for record in records} == {"risky_choice", "linear_quadratic", "execution6"}
+    for record in records:
+        assert 0.0 <= record["regret_share"] <= known_optima.SHARE_CAP and record["untrained_share"] is not None
+        assert record["optimum"] >= record["reference"]
+    lq = next(r for r in records if r["spec"]["task"] == "linear_quadratic" and r["spec"]["beta"] == -0.1)
+    assert lq["optimal_gains"][0] == pytest.approx(0.7247, abs=1e-4) and len(lq["gains_at_start"]) == 10
+    summary = known_optima.write_outputs(records, tmp_path)
+    assert summary["rsppo__risky_choice__-0.5"]["seeds"] == 1
+    assert (tmp_path / "known_optima.png").stat().st_size > 10_000
+    assert "| RSTD3 | linear_quadratic | -0.12 | 1 |" in (tmp_path / "summary.md").read_text()
+    assert np.isfinite(summary["rstd3__execution6__-4"]["regret_share"]["iqm"])
