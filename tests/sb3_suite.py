@@ -103,6 +103,38 @@ def expected_at(algo: str, beta: float) -> list[str]:
     return [pattern for pattern, betas in EXPECTED[algo].items() if betas is None or (betas == NONZERO and beta != 0)]
 
 
+PARENTS = {"rsreinforce": "A2C", "rsppo": "PPO", "rsdqn": "DQN", "rssac": "SAC", "rstd3": "TD3", "rsddpg": "DDPG"}
+MEMBERS = {
+    "rsreinforce": "RSReinforce",
+    "rsppo": "RSPPO",
+    "rsdqn": "RSDQN",
+    "rssac": "RSSAC",
+    "rstd3": "RSTD3",
+    "rsddpg": "RSDDPG",
+}
+
+
+def counts_sentence(algo: str, rows: list[dict], version: str) -> str:
+    """
+    The sentence of a member's page that gives its counts (``tests/test_docs.py`` holds the pages to it): per beta,
+    the tests passed of those that build the parent (passed, failed and errored; the skipped apart).
+
+    :param rows: the harness's results for ``algo``, one per beta
+    """
+    parent = PARENTS[algo]
+    parts = []
+    for index, row in enumerate(sorted(rows, key=lambda row: row["beta"])):
+        built = row.get("passed", 0) + row.get("failed", 0) + row.get("error", 0)
+        tests = f"of the {built} tests that build {parent}" if index == 0 else f"of {built}"
+        beta = f"`beta = {row['beta']:g}`" if index == 0 else f"{row['beta']:g}"
+        parts.append(f"{row.get('passed', 0)} {tests} at {beta} ({row.get('skipped', 0)} skipped)")
+    return (
+        f"In {parent}'s place in every test file of SB3 {version}'s suite (`make sb3-tests`), {MEMBERS[algo]} passes "
+        + " and ".join(parts)
+        + "."
+    )
+
+
 def sb3_tests(folder: Path) -> Path:
     """SB3's tests folder from the sdist of the installed version, downloaded into ``folder``; :return: the folder"""
     version = metadata.version("stable-baselines3")
@@ -177,6 +209,12 @@ def main() -> None:
             for pattern in patterns
             if pattern.split("::")[0] in files and not any(excused(name, pattern) for name in row["failed_tests"])
         ]
+    if args.files is None:  # the whole suite: the sentence of each member's page
+        for algo in args.algos:
+            print(
+                "\n"
+                + counts_sentence(algo, [row for row in results if row["algo"] == algo], metadata.version("stable-baselines3"))
+            )
     if args.json:  # the docs' counts are read from this file (tests/test_docs.py)
         document = {"stable_baselines3": metadata.version("stable-baselines3"), "files": files, "results": results}
         args.json.write_text(json.dumps(document, indent=2) + "\n")

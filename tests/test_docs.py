@@ -52,3 +52,43 @@ def test_pages_speak_to_users_no_issue_numbers_and_no_code_block_twice(page):
     blocks = [block.strip() for block in re.findall(r"```[^\n]*\n(.*?)```", text, flags=re.S) if block.strip()]
     repeated = {block[:60] for block in blocks if blocks.count(block) > 1}
     assert not repeated, f"{page.relative_to(ROOT)} shows a code block twice: {repeated}"
+
+
+SB3_SUITE = ROOT / "docs" / "results" / "sb3_suite.json"
+"""The whole SB3 suite's counts, as ``make sb3-tests`` wrote them."""
+
+
+def sb3_suite() -> dict:
+    import json
+
+    return json.loads(SB3_SUITE.read_text())
+
+
+def harness():
+    sys.path.insert(0, str(ROOT / "tests"))
+    try:
+        import sb3_suite as module
+    finally:
+        sys.path.remove(str(ROOT / "tests"))
+    return module
+
+
+@pytest.mark.parametrize("algo", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg"])
+def test_each_members_page_gives_the_sb3_suites_counts_as_the_harness_wrote_them(algo):
+    suite, document = harness(), sb3_suite()
+    rows = [row for row in document["results"] if row["algo"] == algo]
+    assert sorted(row["beta"] for row in rows) == [-0.01, 0.0]
+    page = " ".join((ROOT / "docs" / "modules" / f"{algo}.md").read_text().split())
+    sentence = suite.counts_sentence(algo, rows, document["stable_baselines3"])
+    assert sentence in page, f"docs/modules/{algo}.md should say: {sentence}"
+
+
+def test_the_recorded_sb3_suite_failed_only_where_expected_and_everywhere_expected():
+    # the record and the harness's list of expected failures agree: none unexcused, none excused that passed
+    suite, document = harness(), sb3_suite()
+    assert sorted(document["files"]) == document["files"] and len(document["files"]) > 20  # every file: the whole suite
+    for row in document["results"]:
+        patterns = suite.expected_at(row["algo"], row["beta"])
+        assert all(any(suite.excused(test, pattern) for pattern in patterns) for test in row["failed_tests"]), row["algo"]
+        for pattern in patterns:
+            assert any(suite.excused(test, pattern) for test in row["failed_tests"]), f"{row['algo']}: {pattern} passed"
