@@ -160,7 +160,7 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     assert set(STUDIES) == {
         "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
         "gaussian-choice", "lunar-wind", "beta-choice", "execution", "execution-options", "risky-layouts",
-        "critic-divergence", "highway",
+        "critic-divergence", "highway", "known-optima",
     }  # fmt: skip
     for name, (study, _, line) in STUDIES.items():
         args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])
