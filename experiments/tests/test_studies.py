@@ -247,6 +247,7 @@ def documented_commands() -> list[tuple[str, list[str]]]:
     return found
 
 
+@pytest.mark.slow  # 4.5 CPU-s, the risky-layouts study's search for its layouts: the full run's, not the inner loop's
 def test_every_documented_study_command_parses():
     commands = documented_commands()
     assert len(commands) >= 12 and {words[0] for _, words in commands} >= {"reproduce", "risky-path", "defaults", "zoo-check"}
