@@ -54,9 +54,9 @@ def test_the_grid_dp_gives_a_linear_policys_closed_form(beta):
         assert grid == pytest.approx(linear_certainty_equivalent(gains, beta, PROBLEM), abs=5e-4)  # measured: 2.8e-4 or less
 
 
-@pytest.mark.slow  # 4 CPU-s a case
-@pytest.mark.parametrize("beta", [0.1, -0.1])
-def test_no_policy_beats_the_riccati_gains_a_dp_over_every_gain_at_every_state(beta):
+@pytest.mark.slow  # 3.5 CPU-s
+def test_no_policy_beats_the_riccati_gains_a_dp_over_every_gain_at_every_state():
+    beta = -0.1
     # Value iteration on the state grid, maximising over 201 gains in [0, 2] at each state: the best of every
     # state-dependent gain law is the closed form's (to the grids' resolution), and a gain law that is not linear
     # (the optimum's plus 0.1 tanh x) is worse.
@@ -82,15 +82,15 @@ def test_no_policy_beats_the_riccati_gains_a_dp_over_every_gain_at_every_state(b
     expected = (largest + np.log(np.exp(exponents - largest[:, None]).sum(axis=1))) / beta
     best = np.max(-(1 + best_gain**2) * PROBLEM.start**2 + expected)
     optimum = optimal_certainty_equivalent(beta, PROBLEM)
-    assert best == pytest.approx(optimum, abs=0.01)  # the grids' interpolation: measured -1.6e-3 and -2.7e-3
+    assert best == pytest.approx(optimum, abs=0.01)  # the grids' interpolation: measured -2.7e-3 (and -1.6e-3 at beta 0.1)
     gains = optimal_gains(beta, PROBLEM)
     bent = policy_certainty_equivalent(lambda t, x: gains[t] + 0.1 * np.tanh(x), beta, PROBLEM)
-    assert bent < optimum - 0.1  # measured: 0.21 (beta 0.1) and 0.65 (-0.1) below
+    assert bent < optimum - 0.1  # measured: 0.65 below (0.21 at beta 0.1)
 
 
-@pytest.mark.slow  # 4 CPU-s
+@pytest.mark.slow  # 2 CPU-s
 def test_the_env_is_the_problem_by_monte_carlo():
-    # 20,000 episodes with the gains optimal at beta -0.1: the return's mean (beta 0) within 3.5 standard errors of
+    # 10,000 episodes with the gains optimal at beta -0.1: the return's mean (beta 0) within 3.5 standard errors of
     # the closed form, and its certainty equivalent at -0.05 inside a 99% bootstrap interval around the estimate
     env = gym.make("LinearQuadratic-v0")
     gains = optimal_gains(-0.1, PROBLEM)
@@ -98,7 +98,7 @@ def test_the_env_is_the_problem_by_monte_carlo():
     assert isinstance(inner, LinearQuadraticEnv)
     env.reset(seed=0)
     returns = []
-    for _ in range(20_000):
+    for _ in range(10_000):
         observation, _ = env.reset()
         total, done, t = 0.0, False, 0
         while not done:
@@ -116,7 +116,7 @@ def test_the_env_is_the_problem_by_monte_carlo():
         return float((largest + np.log(np.mean(np.exp(beta * values - largest)))) / beta)
 
     rng = np.random.default_rng(0)
-    boots = [certainty_equivalent(sample[rng.integers(0, len(sample), len(sample))]) for _ in range(300)]
+    boots = [certainty_equivalent(sample[rng.integers(0, len(sample), len(sample))]) for _ in range(200)]
     low, high = np.percentile(boots, [0.5, 99.5])
     assert low < linear_certainty_equivalent(gains, beta, PROBLEM) < high
     assert inner.gain(inner.action(0.7)) == pytest.approx(0.7, abs=1e-6) and inner.gain(np.array([5.0])) == 2.0

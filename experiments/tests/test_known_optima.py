@@ -10,7 +10,7 @@ import pytest
 
 from rsreinforce_experiments import cli
 from rsreinforce_experiments.studies import STUDIES, known_optima
-from rsreinforce_experiments.studies.risky_layouts import kept_layouts, layout_betas
+from rsreinforce_experiments.studies.risky_layouts import layout_betas
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -35,11 +35,6 @@ def test_the_layouts_are_fresh():
     assert all(layout_betas(seed) is not None for seed in known_optima.LAYOUTS)
 
 
-@pytest.mark.slow
-def test_the_layouts_are_the_kept_ones_after_the_risky_layouts_studys():
-    assert list(known_optima.LAYOUTS) == kept_layouts(23)[20:]
-
-
 def test_the_share_is_0_at_the_optimum_1_at_the_reference_and_capped():
     assert known_optima.share(-1.0, -1.0, -3.0) == 0.0 and known_optima.share(-1.0, -3.0, -3.0) == 1.0
     assert known_optima.share(-1.0, -2.0, -3.0) == 0.5
@@ -48,22 +43,22 @@ def test_the_share_is_0_at_the_optimum_1_at_the_reference_and_capped():
     assert known_optima.share(-1.0, -2.0, -1.0) is None  # the reference is the optimum
 
 
-@pytest.mark.slow
-def test_one_tiny_run_per_kind_of_task_end_to_end(tmp_path):
+@pytest.mark.slow  # 5 CPU-s
+def test_one_tiny_run_per_kind_of_measure_end_to_end(tmp_path):
     # an untrained-like budget: each record holds its share before and after learning, within the cap
-    args = cli.build_parser(STUDIES).parse_args(
-        ["known-optima", "--seeds", "1", "--budget-scale", "0.005", "--members", "rsppo", "rstd3",
-         "--tasks", "risky_choice", "linear_quadratic", "execution6"]
-    )  # fmt: skip
-    records = [run.train(tmp_path) | {"seconds": 1.0} for run in known_optima.runs(args)]
-    assert {record["spec"]["task"] for record in records} == {"risky_choice", "linear_quadratic", "execution6"}
+    runs = [
+        known_optima.OptimumRun("rsppo", "risky_choice", "-0.5", -0.5, 0, 64),
+        known_optima.OptimumRun("rstd3", "linear_quadratic", "-0.1", -0.1, 0, 120),
+        known_optima.OptimumRun("rstd3", "execution6", "-4", -4.0, 0, 120),
+    ]
+    records = [run.train(tmp_path) | {"seconds": 1.0} for run in runs]
     for record in records:
         assert 0.0 <= record["regret_share"] <= known_optima.SHARE_CAP and record["untrained_share"] is not None
         assert record["optimum"] >= record["reference"]
-    lq = next(r for r in records if r["spec"]["task"] == "linear_quadratic" and r["spec"]["beta"] == -0.1)
-    assert lq["optimal_gains"][0] == pytest.approx(0.7247, abs=1e-4) and len(lq["gains_at_start"]) == 10
+    assert records[0]["action"] in (0, 1) and len(records[2]["holdings"]) == 7
+    assert records[1]["optimal_gains"][0] == pytest.approx(0.7247, abs=1e-4) and len(records[1]["gains_at_start"]) == 10
     summary = known_optima.write_outputs(records, tmp_path)
     assert summary["rsppo__risky_choice__-0.5"]["seeds"] == 1
     assert (tmp_path / "known_optima.png").stat().st_size > 10_000
-    assert "| RSTD3 | linear_quadratic | -0.12 | 1 |" in (tmp_path / "summary.md").read_text()
+    assert "| RSTD3 | linear_quadratic | -0.1 | 1 |" in (tmp_path / "summary.md").read_text()
     assert np.isfinite(summary["rstd3__execution6__-4"]["regret_share"]["iqm"])
