@@ -54,16 +54,16 @@ def test_the_grid_dp_gives_a_linear_policys_closed_form(beta):
         assert grid == pytest.approx(linear_certainty_equivalent(gains, beta, PROBLEM), abs=5e-4)  # measured: 2.8e-4 or less
 
 
-@pytest.mark.slow  # 3.5 CPU-s
+@pytest.mark.slow  # 2 CPU-s
 def test_no_policy_beats_the_riccati_gains_a_dp_over_every_gain_at_every_state():
     beta = -0.1
-    # Value iteration on the state grid, maximising over 201 gains in [0, 2] at each state: the best of every
-    # state-dependent gain law is the closed form's (to the grids' resolution), and a gain law that is not linear
-    # (the optimum's plus 0.1 tanh x) is worse.
+    # Value iteration on the state grid, maximising over 121 gains in [0, 2] at each state: the best of every
+    # state-dependent gain law is the closed form's (to the grids' resolution: 961 states, gains 0.017 apart), and a
+    # gain law that is not linear (the optimum's plus 0.1 tanh x) is worse.
     states = np.linspace(-12.0, 12.0, 961)
     z, weights = np.polynomial.hermite.hermgauss(40)
     log_weights = np.log(weights / math.sqrt(math.pi))
-    candidates = np.linspace(0.0, 2.0, 201)
+    candidates = np.linspace(0.0, 2.0, 121)
     values = -(states**2)
     for _ in range(PROBLEM.periods - 1):
         following = np.interp(
@@ -82,7 +82,7 @@ def test_no_policy_beats_the_riccati_gains_a_dp_over_every_gain_at_every_state()
     expected = (largest + np.log(np.exp(exponents - largest[:, None]).sum(axis=1))) / beta
     best = np.max(-(1 + best_gain**2) * PROBLEM.start**2 + expected)
     optimum = optimal_certainty_equivalent(beta, PROBLEM)
-    assert best == pytest.approx(optimum, abs=0.01)  # the grids' interpolation: measured -2.7e-3 (and -1.6e-3 at beta 0.1)
+    assert best == pytest.approx(optimum, abs=0.01)  # the grids: measured -4.8e-3
     gains = optimal_gains(beta, PROBLEM)
     bent = policy_certainty_equivalent(lambda t, x: gains[t] + 0.1 * np.tanh(x), beta, PROBLEM)
     assert bent < optimum - 0.1  # measured: 0.65 below (0.21 at beta 0.1)

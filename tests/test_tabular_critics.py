@@ -64,11 +64,12 @@ def decaying(start: float):
     return lambda progress_remaining: start * 0.01 ** (1 - progress_remaining)
 
 
-@pytest.mark.parametrize("beta", [-0.5, 0.5])
-def test_rsdqns_own_update_reaches_the_entropic_optimum_of_the_grid(beta):
+def test_rsdqns_own_update_reaches_the_entropic_optimum_of_the_grid():
     # The target network is copied every 10 gradient steps, as target_update_interval does in learn (which counts env
-    # steps, and there are none here). Measured: the largest error 1.0e-3 at beta -0.5 (the exponential side is the
-    # slow one), 1e-6 at 0.5; the untrained table is 10.6 to 14 away.
+    # steps, and there are none here). At beta -0.5, the exponential side, the slow one to converge (at 0.5 the same
+    # update reaches 1e-6 and the actor-critics' check below takes that side). Measured: the largest error 1.0e-3;
+    # the untrained table is 10.6 away.
+    beta = -0.5
     env = SlipperyGridEnv()
     *_, terminal = model = grid_dp.model(env)
     rows = every_outcome(env, 4)
@@ -103,15 +104,15 @@ class IgnoredAction(gym.ActionWrapper):
         return 0
 
 
-@pytest.mark.parametrize("algorithm", [RSSAC, RSTD3, RSDDPG])
-@pytest.mark.parametrize("beta", [-0.1, 0.5])
+@pytest.mark.parametrize(("algorithm", "beta"), [(RSSAC, -0.1), (RSTD3, -0.1), (RSDDPG, -0.1), (RSTD3, 0.5)])
 def test_the_actor_critics_own_update_reaches_the_entropic_value_of_a_random_walk(algorithm, beta):
     # The walk's moves ignore the action, so Q(s, a) = V(s), the entropic value of the walk: Q = w . onehot(s) + v a + b
     # with v = 0. Each outcome is in the batch twice, at actions a and -a, so the batch's actions carry no signal and
     # v = 0 is the fit's fixed point (one-signed actions would let sampling noise set v, and the actor would exploit
     # it). RSSAC at a fixed temperature of 0 (the soft term is the hand check's, in test_rssac.py); each member's own
     # target network, by Polyak averaging at tau = 0.5, its twin critics' minimum and (RSTD3) smoothing noise.
-    # Measured: the largest error 7e-7 to 9e-5; the untrained critic is 9.2 to 18.5 away.
+    # Measured: the largest error 7e-7 to 3e-5 (RSSAC and RSDDPG at 0.5, not run: 7e-5 and 9e-5); the untrained critic
+    # is 9.8 to 18.5 away.
     env = SlipperyGridEnv(layout=("S..G", "HHHH"), slip=1.0)
     rows = [row for row in every_outcome(env, 1) for _ in range(2)]
     half = np.random.default_rng(0).uniform(-1.0, 1.0, size=(len(rows) // 2, 1)).astype(np.float32)

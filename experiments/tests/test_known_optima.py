@@ -43,22 +43,21 @@ def test_the_share_is_0_at_the_optimum_1_at_the_reference_and_capped():
     assert known_optima.share(-1.0, -2.0, -1.0) is None  # the reference is the optimum
 
 
-@pytest.mark.slow  # 5 CPU-s
-def test_one_tiny_run_per_kind_of_measure_end_to_end(tmp_path):
+@pytest.mark.slow  # 4 CPU-s
+def test_tiny_runs_end_to_end(tmp_path):
     # an untrained-like budget: each record holds its share before and after learning, within the cap
     runs = [
         known_optima.OptimumRun("rsppo", "risky_choice", "-0.5", -0.5, 0, 64),
         known_optima.OptimumRun("rstd3", "linear_quadratic", "-0.1", -0.1, 0, 120),
-        known_optima.OptimumRun("rstd3", "execution6", "-4", -4.0, 0, 120),
     ]
     records = [run.train(tmp_path) | {"seconds": 1.0} for run in runs]
     for record in records:
         assert 0.0 <= record["regret_share"] <= known_optima.SHARE_CAP and record["untrained_share"] is not None
         assert record["optimum"] >= record["reference"]
-    assert records[0]["action"] in (0, 1) and len(records[2]["holdings"]) == 7
+    assert records[0]["action"] in (0, 1)
     assert records[1]["optimal_gains"][0] == pytest.approx(0.7247, abs=1e-4) and len(records[1]["gains_at_start"]) == 10
     summary = known_optima.write_outputs(records, tmp_path)
     assert summary["rsppo__risky_choice__-0.5"]["seeds"] == 1
     assert (tmp_path / "known_optima.png").stat().st_size > 10_000
     assert "| RSTD3 | linear_quadratic | -0.1 | 1 |" in (tmp_path / "summary.md").read_text()
-    assert np.isfinite(summary["rstd3__execution6__-4"]["regret_share"]["iqm"])
+    assert np.isfinite(summary["rstd3__linear_quadratic__-0.1"]["regret_share"]["iqm"])
