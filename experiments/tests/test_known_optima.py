@@ -25,6 +25,7 @@ def test_each_task_gets_the_members_its_action_space_allows_with_one_budget_each
     for member in known_optima.MEMBERS:
         assert {run.timesteps for run in runs if run.member == member} == {known_optima.BUDGETS[member]}
     assert len(runs) == 85 and len({run.name for run in runs}) == 85
+    assert known_optima.FULL_RUNS == 85 * known_optima.SEEDS and args.seeds == 1
     assert {run.label for run in runs if run.task == "layout36"} == {"above", "below"}
 
 
@@ -59,5 +60,6 @@ def test_tiny_runs_end_to_end(tmp_path):
     summary = known_optima.write_outputs(records, tmp_path)
     assert summary["rsppo__risky_choice__-0.5"]["seeds"] == 1
     assert (tmp_path / "known_optima.png").stat().st_size > 10_000
-    assert "| RSTD3 | linear_quadratic | -0.1 | 1 |" in (tmp_path / "summary.md").read_text()
+    markdown = (tmp_path / "summary.md").read_text()
+    assert "| RSTD3 | linear_quadratic | -0.1 | 1 |" in markdown and markdown.startswith("**Partial**: 2 of")
     assert np.isfinite(summary["rstd3__linear_quadratic__-0.1"]["regret_share"]["iqm"])

@@ -73,6 +73,10 @@ TASK_BETAS: dict[str, tuple[float, ...]] = {
 TASKS = tuple(TASK_BETAS)
 SHARE_CAP = 10.0
 """Regret shares above it (and -inf certainty equivalents) are recorded as it: the IQM stays finite."""
+SEEDS = 5
+FULL_RUNS = 425
+"""The default sweep's runs, 85 a seed (every member, task and beta) at :data:`SEEDS` seeds: with fewer records the
+summary says it is partial."""
 
 
 def task_members(task: str) -> tuple[str, ...]:
@@ -281,7 +285,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Members, tasks, seeds and the budget."""
     parser.add_argument("--members", nargs="+", choices=MEMBERS, default=list(MEMBERS))
     parser.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS))
-    add_seed_arguments(parser, 5)
+    add_seed_arguments(parser, SEEDS)
     parser.add_argument("--budget-scale", type=float, default=1.0, help="every member's budget times this")
 
 
@@ -329,7 +333,9 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The table: per member, task and beta, the regret share, the seeds within 0.5 and (layouts) the route."""
     hours = sum(group["cpu_hours"] for group in summary.values())
-    lines = [
+    runs = sum(group["seeds"] for group in summary.values())
+    lines = [f"**Partial**: {runs} of the default sweep's {FULL_RUNS} runs ({SEEDS} seeds)."] if runs < FULL_RUNS else []
+    lines += [
         'Every member as a user builds it (`Member("MlpPolicy", env, beta=b, gamma=1)`), one budget per member:',
         ", ".join(f"{NAMES[m]} {BUDGETS[m]:,} steps" for m in MEMBERS) + ".",
         "Regret share of the deterministic policy: 0 at the optimum, 1 at the risk-neutral reference, capped at",
@@ -388,7 +394,9 @@ def plot(summary: dict[str, Any], path: Path) -> None:
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``summary.json``, ``summary.md`` and ``known_optima.png`` in ``out``."""
     summary = summarize(records)
-    write_summary(out, summary_markdown(summary), {"budgets": BUDGETS, "share_cap": SHARE_CAP, "groups": summary})
+    runs = sum(group["seeds"] for group in summary.values())
+    document = {"partial": runs < FULL_RUNS, "runs": runs, "budgets": BUDGETS, "share_cap": SHARE_CAP, "groups": summary}
+    write_summary(out, summary_markdown(summary), document)
     if summary:
         plot(summary, out / "known_optima.png")
     return summary
