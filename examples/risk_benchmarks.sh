@@ -45,3 +45,6 @@ run risky-layouts --layout-seeds 2 4 5 8 10 --sides below --seeds 1 --arms rsppo
 # options that address why it misses (docs/guide/optimal_execution.md).
 run execution --seeds 5 --out "$out/execution"
 run execution-options --seeds 3 --out "$out/execution_options"
+
+# 6. Known optima: every member as a user builds it, on every task of known optimum its action space allows.
+run known-optima --seeds 5 --out "$out/known_optima"

@@ -24,6 +24,7 @@ from rsreinforce_experiments.studies import (
     execution_options,
     gaussian_choice,
     highway,
+    known_optima,
     paper,
     risky_layouts,
     risky_path,
@@ -57,6 +58,7 @@ COMMITTED = [
     (risky_layouts, "risk/risky_layouts_rsppo", ("summary.md", "summary.json")),
     (critic_divergence, "rsdqn/critic_divergence", ("summary.md", "summary.json")),
     (highway, "risk/highway", ("summary.md", "summary.json")),
+    (known_optima, "risk/known_optima", ("summary.md", "summary.json")),  # partial
 ]
 
 
@@ -71,6 +73,7 @@ FIGURES = {
     risky_layouts: ("plot",),
     critic_divergence: ("plot",),
     highway: ("plot_density_sweep",),
+    known_optima: ("plot",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 

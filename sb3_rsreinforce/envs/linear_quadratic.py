@@ -135,7 +135,8 @@ def policy_certainty_equivalent(
     Any policy's certainty equivalent by dynamic programming on a grid of states, backwards from ``V_N = -q_final x^2``:
     ``V_t(x) = -(q x^2 + r u^2) + (1/beta) log E[exp(beta V_{t+1}(a x + b u + sigma w))]`` with ``u = -k x`` and
     ``k = policy(t, x)`` clipped to ``[0, gain_max]``, the expectation by Gauss-Hermite quadrature (in log space)
-    and ``V_{t+1}`` interpolated linearly on the grid (and quadratic past it).
+    and ``V_{t+1}`` interpolated linearly on the grid (and quadratic past it), never above ``-min(q, q_final) x^2``
+    (every step's reward is a cost).
 
     :param policy: ``(t, states) -> gains``, vectorised over an array of states
     :param half_width: the grid covers ``[-half_width, half_width]``
@@ -162,7 +163,9 @@ def policy_certainty_equivalent(
             tails.append((beyond, table[edge] + slope * offset + curvature * offset**2))
         for beyond, tail in tails:
             inside = np.where(beyond, tail, inside)
-        return inside
+        # every reward is a cost, at least min(q, q_final) x^2 from x: a tail bent upward (a policy's gains can bend it)
+        # would otherwise be read as a gain that exp(beta V) at beta > 0 blows up
+        return np.minimum(inside, -min(problem.q, problem.q_final) * x**2)
 
     def backup(t: int, x: np.ndarray, table: np.ndarray) -> np.ndarray:
         u = -np.clip(np.asarray(policy(t, x), dtype=np.float64).reshape(x.shape), 0.0, problem.gain_max) * x

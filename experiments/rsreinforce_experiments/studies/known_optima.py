@@ -380,6 +380,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     axis.axhline(0.25, color="black", linestyle="--", linewidth=1, label="target (IQM 0.25)")
     axis.axhline(1.0, color="grey", linestyle=":", linewidth=1, label="risk-neutral reference")
     axis.set_yscale("symlog", linthresh=1.0)
+    axis.set_ylim(-0.05, SHARE_CAP * 1.5)  # a share is at least 0 (the optimum), at most the cap
     axis.set_xticks(range(len(columns)), [f"{task}\n{label}" for task, label in columns], rotation=60, ha="right",
                     fontsize=8)  # fmt: skip
     axis.set(ylabel="regret share (0: optimum, 1: risk-neutral; symlog)", title="Known optima: each seed's regret share")
