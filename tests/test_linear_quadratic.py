@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import sb3_rsreinforce  # noqa: F401  # registers LinearQuadratic-v0
+from sb3_rsreinforce.common.risk import certainty_equivalent
 from sb3_rsreinforce.envs.linear_quadratic import (
     LinearQuadraticEnv,
     LinearQuadraticProblem,
@@ -110,13 +111,8 @@ def test_the_env_is_the_problem_by_monte_carlo():
     mean = linear_certainty_equivalent(gains, 0.0, PROBLEM)
     assert abs(sample.mean() - mean) < 3.5 * sample.std() / math.sqrt(len(sample))
     beta = -0.05
-
-    def certainty_equivalent(values: np.ndarray) -> float:
-        largest = np.max(beta * values)
-        return float((largest + np.log(np.mean(np.exp(beta * values - largest)))) / beta)
-
     rng = np.random.default_rng(0)
-    boots = [certainty_equivalent(sample[rng.integers(0, len(sample), len(sample))]) for _ in range(200)]
+    boots = [certainty_equivalent(sample[rng.integers(0, len(sample), len(sample))], beta) for _ in range(200)]
     low, high = np.percentile(boots, [0.5, 99.5])
     assert low < linear_certainty_equivalent(gains, beta, PROBLEM) < high
     assert inner.gain(inner.action(0.7)) == pytest.approx(0.7, abs=1e-6) and inner.gain(np.array([5.0])) == 2.0

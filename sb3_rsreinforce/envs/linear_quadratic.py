@@ -184,6 +184,11 @@ def policy_certainty_equivalent(
     return float(backup(0, np.array([problem.start]), values)[0])
 
 
+def action_gains(actions: Any, gain_max: float) -> np.ndarray:
+    """:return: the feedback gains of the env's actions, each clipped to [-1, 1] and mapped onto ``[0, gain_max]``"""
+    return (np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0) + 1) / 2 * gain_max
+
+
 class LinearQuadraticEnv(Env[np.ndarray, np.ndarray]):
     """
     One episode is :class:`LinearQuadraticProblem`'s ``periods`` steps from ``x_0``. The action in [-1, 1] is the
@@ -207,8 +212,7 @@ class LinearQuadraticEnv(Env[np.ndarray, np.ndarray]):
 
     def gain(self, action: Any) -> float:
         """:return: the gain of ``action``: clipped to [-1, 1], mapped onto ``[0, gain_max]``"""
-        fraction = (float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0)) + 1) / 2
-        return fraction * self.problem.gain_max
+        return float(action_gains(np.asarray(action).reshape(-1)[0], self.problem.gain_max))
 
     def action(self, gain: float) -> np.ndarray:
         """:return: the action of ``gain`` (the inverse of :meth:`gain`)"""

@@ -229,6 +229,7 @@ def measure_execution(run: OptimumRun, model: Any, env: Any) -> dict[str, Any]:
 
 def measure_linear_quadratic(run: OptimumRun, model: Any, env: Any) -> dict[str, Any]:
     from sb3_rsreinforce.envs.linear_quadratic import (
+        action_gains,
         linear_certainty_equivalent,
         optimal_certainty_equivalent,
         optimal_gains,
@@ -239,8 +240,7 @@ def measure_linear_quadratic(run: OptimumRun, model: Any, env: Any) -> dict[str,
 
     def gains(t: int, states: np.ndarray) -> np.ndarray:
         observations = np.stack([states, np.full_like(states, 1 - t / problem.periods)], axis=1).astype(np.float32)
-        actions = model.predict(observations, deterministic=True)[0].reshape(-1).astype(np.float64)
-        return (np.clip(actions, -1.0, 1.0) + 1) / 2 * problem.gain_max  # env.gain, vectorised
+        return action_gains(model.predict(observations, deterministic=True)[0].reshape(-1), problem.gain_max)
 
     at_start = [float(gains(t, np.array([problem.start]))[0]) for t in range(problem.periods)]
     return {
