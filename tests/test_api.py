@@ -235,6 +235,9 @@ def test_every_action_space_learns_its_best_action(action_space, reward_fn, best
     kwargs = {"beta": -1.0, **kwargs}
     total = kwargs.pop("total", 3000)
     # One batch of 10 episodes is one step of 10 envs (seeds 0, 1 and 2 all land within 0.16 of the best action).
+    # Untrained at seed 0 (measured), none is best: Discrete 1, MultiDiscrete [2, 1], MultiBinary [0, 0, 0], and both Box
+    # policies within 0.005 of [0, 0], 0.5 off in each coordinate against atol 0.25. (At seed 2 the untrained Discrete
+    # policy already takes 2, and at seed 1 the MultiDiscrete one [1, 0]: seed 0 is the seed these cases can fail at.)
     env = make_vec_env(OneStepEnv, n_envs=10, seed=0, env_kwargs={"action_space": action_space, "reward_fn": reward_fn})
     model = RSReinforce("MlpPolicy", env, n_episodes=10, seed=0, **kwargs)
     model.learn(total)

@@ -171,7 +171,9 @@ def test_value_baseline_fits_the_exact_target_and_reduces_the_gradient_variance(
     model = tabular_model(env=env, beta=beta, n_episodes=10, baseline="value", learning_rate=lambda p: 0.02 * p)
     # Fit the value head alone (policy fixed): its MSE target is the weight w_t. The learning rate decays to 0.
     model.policy.optimizer = th.optim.Adam(model.policy.value_net.parameters(), lr=0.02)
-    model.learn(1000 * 10 * HORIZON)  # 1000 batches: 1.4% off the target when this was written
+    # 1000 batches: 1.4% off the target when this was written; the untrained value head, at [-0.81, 0.59] against
+    # [-0.25, -0.33], is 276% off (measured), against the tolerance of 3%
+    model.learn(1000 * 10 * HORIZON)
     with th.no_grad():
         fitted = model.policy.predict_values(th.eye(2)).flatten().numpy()
     target = tiny_mdp.value_fixed_point(exact_policy(), enumerated_weights(beta))

@@ -156,64 +156,62 @@ DQN_CARTPOLE = {
     "gradient_steps": 64, "exploration_fraction": 0.16, "exploration_final_eps": 0.04, "policy_kwargs": {"net_arch": [64, 64]},
 }  # fmt: skip
 """rl_zoo3's DQN settings for CartPole-v1, with half the gradient steps and a smaller network."""
+THRESHOLD = 80
+"""The mean return over 20 episodes with sampled actions that the CartPole learners must reach."""
 
 
 def learner(name):
-    from stable_baselines3 import A2C, DQN, PPO
-
     from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 
     return {
-        # seeds 0-4 at 12k steps (gymnasium 1.4.0): PPO 428.5, 183.4, 469.1, 489.8, 469.0; RSPPO 304.2, 193.4, 116.9,
-        # 239.9, 489.5. At 8k, seed 0 gave PPO 124.3 (it gave 413.0 with the packages of an earlier install)
-        "ppo": (PPO, PPO_CARTPOLE, 12_000, 80),
-        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 12_000, 80),
-        "a2c": (A2C, {"learning_rate": 3e-3}, 15_000, 100),
-        "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000, 200),
-        "dqn": (DQN, DQN_CARTPOLE, 15_000, 80),
-        "rsdqn": (RSDQN, {**DQN_CARTPOLE, "beta": -0.01}, 15_000, 80),
+        "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 12_000),
+        "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000),
+        "rsdqn": (RSDQN, {**DQN_CARTPOLE, "beta": -0.01}, 15_000),
     }[name]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["ppo", "rsppo", "a2c", "rsreinforce", "dqn", "rsdqn"])
-def test_every_discrete_action_algorithm_learns_cartpole_through_the_native_vector_env(name):
+@pytest.mark.parametrize("name", ["rsppo", "rsreinforce", "rsdqn"])
+def test_every_discrete_action_member_learns_cartpole_through_the_native_vector_env(name):
+    # The members, not their parents: RSPPO collects through PPO's own collect_rollouts (then changes the advantages)
+    # and RSDQN through DQN's, so SB3's paths through the vector env are these; RSReinforce has its own.
+    # Evaluated with sampled actions: a deterministic untrained policy can balance the pole (417.6 for RSPPO and
+    # RSReinforce at seed 0, measured), a sampled one cannot. Mean of 20 sampled episodes, seeds 0-4 (measured):
+    #   untrained: 23.8, 22.5, 18.5, 22.6, 22.0 (RSPPO and RSReinforce: the same initial policy); RSDQN 9.4, 9.5, 9.5,
+    #              10.4, 9.5;
+    #   trained: RSPPO 128.2, 125.8, 129.4, 236.4, 194.6; RSReinforce 233.6, 180.6, 153.9, 152.6, 104.2;
+    #            RSDQN 122.1, 227.6, 355.8, 280.3, 193.0,
+    # so THRESHOLD sits over three times above every untrained score and below every trained one; the test runs seed 0.
     from stable_baselines3.common.evaluation import evaluate_policy
 
-    algorithm, kwargs, steps, threshold = learner(name)
-    n_envs = 4 if name in ("dqn", "rsdqn") else 8
+    algorithm, kwargs, steps = learner(name)
+    n_envs = 4 if name == "rsdqn" else 8
     env = make_gymnasium_vec_env("CartPole-v1", n_envs, "vector_entry_point", seed=0)
     model = algorithm("MlpPolicy", env, seed=0, device="cpu", **kwargs).learn(steps)
     test_env = make_gymnasium_vec_env("CartPole-v1", 4, "vector_entry_point", seed=100)
-    returns, _ = evaluate_policy(model, test_env, 20, deterministic=True, return_episode_rewards=True)
-    assert np.mean(returns) >= threshold  # a random policy: about 22
+    returns, _ = evaluate_policy(model, test_env, 20, deterministic=False, return_episode_rewards=True)
+    assert np.mean(returns) >= THRESHOLD
     assert len(model.ep_info_buffer) == 100  # VecMonitor's episode statistics reach the algorithm
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("name", "beta", "low", "high"), [("sac", None, 0.5, 1.0), ("rssac", -2.0, -0.6, -0.4), ("rssac", -1.25, -0.3, -0.1)]
-)
-def test_sac_and_rssac_learn_their_optimal_action_through_a_sync_vector_env(name, beta, low, high):
-    from stable_baselines3 import SAC
-
+@pytest.mark.parametrize(("beta", "low", "high"), [(-2.0, -0.6, -0.4), (-1.25, -0.3, -0.1)])
+def test_rssac_learns_its_optimal_action_through_a_sync_vector_env(beta, low, high):
     from sb3_rsreinforce import RSSAC
     from sb3_rsreinforce.envs import GaussianChoiceEnv
 
-    # A reward ~ N(a, (1 + a)^2): the mean's optimum is a = 1 (SAC), the certainty equivalent's -1 - 1/beta: -0.5 at
+    # A reward ~ N(a, (1 + a)^2): the mean's optimum is a = 1 (SAC's), the certainty equivalent's -1 - 1/beta: -0.5 at
     # beta -2, -0.2 at -1.25. Each window is its own a* +- 0.1, which holds neither the other beta's a* nor the untrained
     # policy's action (0.079 at seed 0, measured); learned at seed 0: -0.472 and -0.184. (At beta -5, a* -0.8, these
     # 1000 steps learn 0.209: strong aversion is not reached at this budget.)
     vector_env = gym.vector.SyncVectorEnv([lambda: GaussianChoiceEnv(horizon=1)] * 4, autoreset_mode=AutoresetMode.SAME_STEP)
     kwargs = {"gamma": 1.0, "learning_rate": 1e-3, "batch_size": 64, "learning_starts": 100, "gradient_steps": 4}
-    kwargs |= {"policy_kwargs": {"net_arch": [32]}} | ({} if beta is None else {"beta": beta})
-    model = (RSSAC if beta is not None else SAC)(
-        "MlpPolicy", VecMonitor(GymnasiumVecEnv(vector_env)), seed=0, device="cpu", **kwargs
-    )
+    kwargs |= {"policy_kwargs": {"net_arch": [32]}, "beta": beta}
+    model = RSSAC("MlpPolicy", VecMonitor(GymnasiumVecEnv(vector_env)), seed=0, device="cpu", **kwargs)
     model.learn(1000)
     action, _ = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)
     assert low <= float(action[0, 0]) <= high
-    assert low <= GaussianChoiceEnv(horizon=1).optimal_action(beta or 0.0) <= high
+    assert low <= GaussianChoiceEnv(horizon=1).optimal_action(beta) <= high
 
 
 def test_vec_frame_stack_stacks_its_observations_and_terminal_observations():

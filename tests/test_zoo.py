@@ -3,6 +3,7 @@
 import json
 import os
 import re
+import runpy
 import shutil
 import subprocess
 import sys
@@ -467,11 +468,12 @@ def test_unknown_subcommand_is_a_usage_error(capsys):
 
 
 @pytest.mark.slow
-def test_python_dash_m_entry_point(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_rsreinforce.zoo", "--help"], capture_output=True, text=True, cwd=tmp_path
-    )
-    assert result.returncode == 0 and "train" in result.stdout and "record-video" in result.stdout
+def test_python_dash_m_entry_point(monkeypatch, capsys):
+    # What `python -m sb3_rsreinforce.zoo --help` does, in this process (a new interpreter would spend 3 s importing torch)
+    monkeypatch.setattr(sys, "argv", ["python -m sb3_rsreinforce.zoo", "--help"])
+    runpy.run_module("sb3_rsreinforce.zoo", run_name="__main__", alter_sys=True)  # returns: exit code 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: rsreinforce-zoo {train,") and "record-video" in out
 
 
 @pytest.fixture(scope="module")
