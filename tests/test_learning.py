@@ -6,7 +6,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 
-from sb3_rsreinforce import RSReinforce
+from sb3_rsreinforce import RSReinforce, make_gymnasium_vec_env
 from sb3_rsreinforce.envs import RiskyChoiceEnv
 
 pytestmark = pytest.mark.slow
@@ -66,16 +66,20 @@ def test_default_optimizer_keeps_the_learned_risk_averse_choice():
 
 
 def test_learns_cartpole():
-    # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, one fixed
-    # seed and a fifth of the documented budget, on the session's one torch thread (conftest.py: the thread
-    # count changes float rounding, and a learning run amplifies it). With the centred default, seed 2 evaluated
-    # 365.9 at 20k steps when this was written (seeds 0 and 1: 233.8 and 367.9). A random policy gets about 22, and the
-    # untrained one, deterministic at seed 2, 9.35 (measured), against the threshold of 195. The
-    # full budget is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one thread); the
-    # defaults study (docs/guide/defaults.md) measures five seeds.
-    model = RSReinforce("MlpPolicy", "CartPole-v1", beta=-0.01, seed=2, device="cpu")
-    model.learn(20_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
-    assert model.num_timesteps <= 25_000
-    mean_return, _ = evaluate_policy(model, make_vec_env("CartPole-v1", seed=1000), n_eval_episodes=20, deterministic=True)
-    print(f"CartPole-v1 seed 2: {model.num_timesteps} steps, deterministic evaluation {mean_return:.1f}")
-    assert mean_return >= 195
+    # The documented settings (zoo_configs/rsreinforce.yml, CartPole-v1): the defaults with beta = -0.01, on gymnasium's
+    # native vector env of 10 CartPoles (one episode from each per batch of the default 10: the same estimator, a
+    # ninth of the CPU time of one env), seed 0 and 40% of the documented budget, on the session's one torch thread
+    # (conftest.py: the thread count changes float rounding, and a learning run amplifies it). Evaluated with sampled
+    # actions (a deterministic untrained policy can balance the pole: 397.5 at seed 0), mean of 20 episodes, seeds 0-4
+    # (measured): untrained 22.1, 21.7, 21.4, 18.0, 19.6; trained 157.3, 178.9, 166.3, 201.6, 175.2; the threshold 100.
+    # The full budget on one env is the README's main job (examples/quickstart.py, 95k steps: 400.6 for seed 0 on one
+    # thread); the defaults study (docs/guide/defaults.md) measures five seeds.
+    env = make_gymnasium_vec_env("CartPole-v1", 10, "vector_entry_point", seed=0)
+    model = RSReinforce("MlpPolicy", env, beta=-0.01, seed=0, device="cpu")
+    model.learn(40_000)  # whole episodes overshoot by less than one batch of 10 x 500 steps
+    assert model.num_timesteps <= 45_000
+    test_env = make_vec_env("CartPole-v1", seed=1000)
+    mean_return, _ = evaluate_policy(model, test_env, n_eval_episodes=20, deterministic=False)
+    print(f"CartPole-v1 seed 0: {model.num_timesteps} steps, evaluation with sampled actions {mean_return:.1f}")
+    assert mean_return >= 100
+    assert len(model.ep_info_buffer) == 100  # VecMonitor's episode statistics reach the algorithm

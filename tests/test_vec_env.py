@@ -161,26 +161,24 @@ THRESHOLD = 80
 
 
 def learner(name):
-    from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
+    from sb3_rsreinforce import RSDQN, RSPPO
 
     return {
         "rsppo": (RSPPO, {**PPO_CARTPOLE, "beta": -0.01}, 12_000),
-        "rsreinforce": (RSReinforce, {"beta": -0.01, "learning_rate": 0.01, "n_episodes": 8}, 30_000),
         "rsdqn": (RSDQN, {**DQN_CARTPOLE, "beta": -0.01}, 15_000),
     }[name]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["rsppo", "rsreinforce", "rsdqn"])
+@pytest.mark.parametrize("name", ["rsppo", "rsdqn"])
 def test_every_discrete_action_member_learns_cartpole_through_the_native_vector_env(name):
     # The members, not their parents: RSPPO collects through PPO's own collect_rollouts (then changes the advantages)
-    # and RSDQN through DQN's, so SB3's paths through the vector env are these; RSReinforce has its own.
-    # Evaluated with sampled actions: a deterministic untrained policy can balance the pole (417.6 for RSPPO and
-    # RSReinforce at seed 0, measured), a sampled one cannot. Mean of 20 sampled episodes, seeds 0-4 (measured):
-    #   untrained: 23.8, 22.5, 18.5, 22.6, 22.0 (RSPPO and RSReinforce: the same initial policy); RSDQN 9.4, 9.5, 9.5,
-    #              10.4, 9.5;
-    #   trained: RSPPO 128.2, 125.8, 129.4, 236.4, 194.6; RSReinforce 233.6, 180.6, 153.9, 152.6, 104.2;
-    #            RSDQN 122.1, 227.6, 355.8, 280.3, 193.0,
+    # and RSDQN through DQN's, so SB3's paths through the vector env are these. RSReinforce, which has its own, learns
+    # CartPole through it in tests/test_learning.py.
+    # Evaluated with sampled actions: a deterministic untrained policy can balance the pole (417.6 for RSPPO at seed 0,
+    # measured), a sampled one cannot. Mean of 20 sampled episodes, seeds 0-4 (measured):
+    #   untrained: RSPPO 23.8, 22.5, 18.5, 22.6, 22.0; RSDQN 9.4, 9.5, 9.5, 10.4, 9.5;
+    #   trained: RSPPO 128.2, 125.8, 129.4, 236.4, 194.6; RSDQN 122.1, 227.6, 355.8, 280.3, 193.0,
     # so THRESHOLD sits over three times above every untrained score and below every trained one; the test runs seed 0.
     from stable_baselines3.common.evaluation import evaluate_policy
 

@@ -1,7 +1,7 @@
 # rl-zoo hyperparameters for RSReinforce (algo name: rsreinforce); measured results are in the README ("RL Zoo").
 # Reward normalisation stays off everywhere: it would change what beta means in exp(beta * R).
 
-# Checked by tests/test_learning.py::test_learns_cartpole (median deterministic return >= 195 over 3 seeds).
+# Checked by tests/test_learning.py::test_learns_cartpole (these settings on 10 vector envs, 40k steps, one seed).
 CartPole-v1:
   n_envs: 1
   n_timesteps: !!float 1e5

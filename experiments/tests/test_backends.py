@@ -54,7 +54,7 @@ def records(out: Path) -> dict[str, dict]:
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("local")
-    cli.main([*TINY, "--out", str(out)])
+    cli.main([*TINY, "--workers", "1", "--out", str(out)])  # in this process: the records are the same with 2 workers
     return out
 
 

@@ -165,8 +165,10 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
         "gaussian-choice", "lunar-wind", "beta-choice", "execution", "execution-options", "risky-layouts",
         "critic-divergence", "highway", "known-optima",
     }  # fmt: skip
+    # risky-layouts' default finds its 20 kept layouts by a DP switch search on each candidate (3 CPU-s): one here
+    own = {"risky-layouts": ["--layouts", "1"]}
     for name, (study, _, line) in STUDIES.items():
-        args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4"])
+        args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4", *own.get(name, [])])
         assert args.out == Path(study.OUT) or name == "one-episode"
         runs = study.runs(args)
         assert runs and {run.seed for run in runs} == {4, 5}, name
