@@ -17,6 +17,7 @@ from sb3_rsreinforce.rsppo.policies import CnnPolicy, MlpPolicy, MultiInputPolic
 from sb3_rsreinforce.common.base import CheckedInputs
 from sb3_rsreinforce.common.checks import check_bool, check_real
 from sb3_rsreinforce.common.entropic import critic_loss, risk_sensitive_advantage, td_sums_before, tilting_weights
+from sb3_rsreinforce.common.policy_defaults import with_initial_spread
 from sb3_rsreinforce.common.risk_logging import RiskLogging
 
 SelfRSPPO = TypeVar("SelfRSPPO", bound="RSPPO")
@@ -180,6 +181,19 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
             device=device,
             _init_setup_model=_init_setup_model,
         )
+
+    def _setup_model(self) -> None:
+        """
+        PPO's, with the Gaussian policy's initial spread taken from the action range where ``policy_kwargs`` give no
+        ``log_std_init`` (:func:`~sb3_rsreinforce.common.policy_defaults.with_initial_spread`); the saved
+        ``policy_kwargs`` stay the user's.
+        """
+        users = self.policy_kwargs
+        self.policy_kwargs = with_initial_spread(users, self.action_space, self.use_sde)
+        try:
+            super()._setup_model()
+        finally:
+            self.policy_kwargs = users
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
