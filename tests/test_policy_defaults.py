@@ -1,6 +1,6 @@
 """
-The Gaussian policies' initial spread from the action range (RSPPO and RSReinforce): the rule by hand, the policies
-it builds and saves, the user's own log_std_init kept, and PPO's spread given explicitly makes RSPPO at beta = 0 PPO.
+RSPPO's Gaussian policy's initial spread from the action range: the rule by hand, the policy it builds and saves, the
+user's own log_std_init kept, and PPO's spread given explicitly makes RSPPO at beta = 0 PPO. RSReinforce keeps SB3's.
 """
 
 import math
@@ -37,8 +37,8 @@ def test_the_spread_is_a_quarter_of_the_narrowest_range_where_sb3s_would_be_wide
     assert with_initial_spread({}, spaces.Discrete(2), use_sde=False) == {}
 
 
-@pytest.mark.parametrize("algorithm", [RSPPO, RSReinforce])
-def test_a_member_starts_at_a_quarter_of_the_range_and_saves_the_users_own_kwargs(algorithm, tmp_path):
+@pytest.mark.parametrize("algorithm", [RSPPO])
+def test_rsppo_starts_at_a_quarter_of_the_range_and_saves_the_users_own_kwargs(algorithm, tmp_path):
     env = OptimalExecutionEnv()  # actions in [0, 1]: SB3's standard deviation of 1 would be wider than the range
     model = algorithm("MlpPolicy", env, beta=-1.0, policy_kwargs={"net_arch": [8]}, **SMALL)
     np.testing.assert_allclose(model.policy.log_std.detach().numpy(), [math.log(0.25)], rtol=1e-6)
@@ -52,6 +52,11 @@ def test_a_member_starts_at_a_quarter_of_the_range_and_saves_the_users_own_kwarg
     np.testing.assert_array_equal(given.policy.log_std.detach().numpy(), [0.0])
     sde = algorithm("MlpPolicy", env, beta=-1.0, use_sde=True, policy_kwargs={"net_arch": [8]}, **SMALL)
     assert th.all(sde.policy.log_std == 0.0)  # SB3's gSDE default, untouched
+
+
+def test_rsreinforce_keeps_sb3s_spread():
+    model = RSReinforce("MlpPolicy", OptimalExecutionEnv(), beta=-1.0, policy_kwargs={"net_arch": [8]}, **SMALL)
+    np.testing.assert_array_equal(model.policy.log_std.detach().numpy(), [0.0])
 
 
 def test_given_ppos_spread_rsppo_at_beta_zero_is_ppo_seed_for_seed():

@@ -63,3 +63,21 @@ def test_tiny_runs_end_to_end(tmp_path):
     markdown = (tmp_path / "summary.md").read_text()
     assert "| RSTD3 | linear_quadratic | -0.1 | 1 |" in markdown and markdown.startswith("**Partial**: 2 of")
     assert np.isfinite(summary["rstd3__linear_quadratic__-0.1"]["regret_share"]["iqm"])
+
+
+def test_a_run_whose_training_stops_on_the_clear_error_is_recorded_at_the_cap(tmp_path, monkeypatch):
+    import sb3_rsreinforce
+    from sb3_rsreinforce.common.errors import ExponentialWeightError
+
+    def stop(model, *args, **kwargs):
+        raise ExponentialWeightError("the gradient's norm is 1e+20")
+
+    monkeypatch.setattr(sb3_rsreinforce.RSPPO, "learn", stop)
+    run = known_optima.OptimumRun("rsppo", "risky_choice", "-0.5", -0.5, 0, 64)
+    record = run.train(tmp_path)
+    assert record["error"] == "ExponentialWeightError after 0 steps: the gradient's norm is 1e+20"
+    assert record["regret_share"] == known_optima.SHARE_CAP and record["certainty_equivalent"] is None
+    assert run.is_complete(record) and record["untrained_share"] is not None  # a result, not a run to retry
+    summary = known_optima.write_outputs([record | {"seconds": 1.0}], tmp_path)
+    assert summary["rsppo__risky_choice__-0.5"]["errors"] == 1
+    assert "| RSPPO | risky_choice | -0.5 | 1 (1 stopped) | 10.00 [10.00,\xa010.00] |" in (tmp_path / "summary.md").read_text()

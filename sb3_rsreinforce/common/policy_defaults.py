@@ -1,5 +1,5 @@
 """
-The initial spread of RSPPO's and RSReinforce's Gaussian policies, from the action space's range.
+The initial spread of RSPPO's Gaussian policy, from the action space's range.
 
 SB3's Gaussian policy starts at a standard deviation of 1 (``log_std_init=0``) whatever the action range. On a
 range narrower than about 4, most sampled actions then fall outside it and are clipped to its bounds: actions that
@@ -7,10 +7,12 @@ differ by a standard deviation are executed as the same bound, so their returns 
 policy's mean drifts onto a bound. On ``OptimalExecution-v0`` (actions in [0, 1]) RSPPO with SB3's spread held the
 whole block to the end at beta -4 (a regret of 8.28 times TWAP's), and 0.65 starting at a standard deviation of 0.22.
 
-So where the user gives no ``log_std_init``, the members start at a quarter of the narrowest bound-to-bound range
+So where the user gives no ``log_std_init``, RSPPO starts at a quarter of the narrowest bound-to-bound range
 (:data:`SPREAD_FRACTION`) where that is narrower than SB3's 1: the range is then the mean's +- 2 standard deviations,
 about 95% of the actions inside it from its centre. A range of 4 or more (Pendulum's [-2, 2], or no bounds) keeps SB3's
-spread.
+spread. On the known-optima benchmark's continuous tasks (5 seeds) this lowered RSPPO's regret share in 10 of its 11
+cells. RSReinforce keeps SB3's spread: with this one alone it did better in 7 of the 11 and worse in 3 (among them
+stopping on its overflow error at beta -4 in 2 of 5 runs), for its learning rate of 1e-2 is the other cause.
 """
 
 import math

@@ -48,7 +48,10 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
     surrogate uses those advantages, and the critic is fitted to GAE's target ``y`` by the LinEx loss
     ``2 (exp(beta u) - 1 - beta u) / beta^2`` (``u = y - V``), whose minimiser is the certainty equivalent of ``y``
     (SB3's MSE at ``beta == 0``). Only beta times a sum of TD errors, or a critic error, is exponentiated, never a
-    return. ``beta == 0`` is PPO exactly (PPO's own ``train``).
+    return. ``beta == 0`` is PPO exactly (PPO's own ``train``), given PPO's initial spread: RSPPO has one default of
+    its own, a Gaussian policy on a Box whose narrowest range is under 4 starts at a standard deviation of a quarter
+    of that range where PPO starts at 1, which would clip most early actions to the bounds
+    (:mod:`~sb3_rsreinforce.common.policy_defaults`); ``policy_kwargs=dict(log_std_init=0.0)`` is PPO's.
 
     Both exponentials have heavy tails at ``beta < 0``: a rare bad outcome gives one large advantage and one large
     critic error. Two of PPO's per-minibatch rescalings would shrink exactly the minibatches that hold them, so for
@@ -90,7 +93,9 @@ class RSPPO(CheckedInputs, RiskLogging, PPO):
     :param stats_window_size: Window size for the rollout logging, specifying the number of episodes to average
         the reported success rate, mean episode length, and mean reward over
     :param tensorboard_log: the log location for tensorboard (if None, no logging)
-    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param policy_kwargs: additional arguments to be passed to the policy on creation. Without a ``log_std_init``
+        (and without gSDE), a Box narrower than 4 gets a quarter of its narrowest range as the initial standard
+        deviation (:func:`~sb3_rsreinforce.common.policy_defaults.initial_log_std`)
     :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
     :param seed: Seed for the pseudo random generators
     :param device: Device (cpu, cuda, ...) on which the code should be run.

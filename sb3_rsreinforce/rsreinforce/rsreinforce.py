@@ -27,7 +27,6 @@ from sb3_rsreinforce.common.checks import (
 )
 from sb3_rsreinforce.common.errors import ExponentialWeightError
 from sb3_rsreinforce.common.options import WeightOptions
-from sb3_rsreinforce.common.policy_defaults import with_initial_spread
 from sb3_rsreinforce.common.torch_utils import LARGEST_GRADIENT_NORM, gradient_norm, sample_actions
 from sb3_rsreinforce.common.risk import kish_ess
 from sb3_rsreinforce.common.risk_logging import RiskLogging
@@ -281,7 +280,7 @@ class RSReinforce(CheckedInputs, RiskLogging, OnPolicyAlgorithm):
             self.action_space,
             self.lr_schedule,
             use_sde=self.use_sde,
-            **with_initial_spread(default_optimizer_kwargs(self.policy_kwargs), self.action_space, self.use_sde),
+            **default_optimizer_kwargs(self.policy_kwargs),
         )
         self.policy = self.policy.to(self.device)
         self._maybe_recommend_cpu()

@@ -258,27 +258,33 @@ def train_and_measure(run: OptimumRun) -> dict[str, Any]:
     from stable_baselines3.common.monitor import Monitor
 
     import sb3_rsreinforce
+    from sb3_rsreinforce.common.errors import ExponentialWeightError
 
     th.set_num_threads(1)
     start = time.perf_counter()
     algorithm = getattr(sb3_rsreinforce, NAMES[run.member])
     model = algorithm("MlpPolicy", Monitor(make_env(run)), beta=run.beta, gamma=1.0, seed=run.seed, device="cpu")
     untrained = measure(run, model)
-    model.learn(run.timesteps)
+    error = None
+    try:
+        model.learn(run.timesteps)
+    except ExponentialWeightError as raised:  # what a user of these defaults gets: training stops with this error
+        error = f"{type(raised).__name__} after {model.num_timesteps} steps: {raised}"
     measured = measure(run, model)
     value = measured["certainty_equivalent"]
 
     def regret_share(values: dict[str, Any]) -> float | None:
         return None if run.label == "above" else share(values["optimum"], values["certainty_equivalent"], values["reference"])
 
-    return {
+    record = {
         "spec": asdict(run),
         **measured,
-        "certainty_equivalent": value if math.isfinite(value) else None,
-        "regret_share": regret_share(measured),
+        "certainty_equivalent": value if math.isfinite(value) and error is None else None,
+        "regret_share": regret_share(measured) if error is None else SHARE_CAP,
         "untrained_share": regret_share(untrained),
         "seconds": round(time.perf_counter() - start, 1),
     }
+    return record if error is None else {**record, "error": error}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -322,6 +328,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "within_half": sum(value <= 0.5 for value in shares) if shares else None,
             "shares": shares,
             "untrained_shares": [r["untrained_share"] for r in rows if r["untrained_share"] is not None],
+            "errors": sum("error" in r for r in rows),
             "cpu_hours": round(sum(r["seconds"] for r in rows) / 3600, 3),
         }  # fmt: skip
         if task.startswith("layout"):
@@ -341,6 +348,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "Regret share of the deterministic policy: 0 at the optimum, 1 at the risk-neutral reference, capped at",
         f"{SHARE_CAP:g}; IQM over seeds [95% bootstrap]; untrained: the median share of the same models before learning.",
         "Layouts: runs on the DP's route (above the switch, the risk-neutral route is the optimum: no share).",
+        "Stopped: runs whose training raised ExponentialWeightError (the defaults' clear error), counted at the cap.",
         f"{hours:.2f} CPU-hours.",
         "",
         "| member | task | beta | seeds | regret share | seeds <= 0.5 | untrained | on the DP's route | CPU-h |",
@@ -352,8 +360,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         route = f"{group['on_dp_route']} of {group['seeds']}" if "on_dp_route" in group else "-"
         untrained = f"{np.median(group['untrained_shares']):.2f}" if group["untrained_shares"] else "-"
         label = f"{group['beta']:+g}" + (f" ({group['label']})" if group["task"].startswith("layout") else "")
+        seeds = f"{group['seeds']}" + (f" ({group['errors']} stopped)" if group.get("errors") else "")
         lines.append(
-            f"| {NAMES[group['member']]} | {group['task']} | {label} | {group['seeds']} | {metric} | {within} | {untrained} "
+            f"| {NAMES[group['member']]} | {group['task']} | {label} | {seeds} | {metric} | {within} | {untrained} "
             f"| {route} | {group['cpu_hours']:.3f} |"
         )
     return "\n".join(lines) + "\n"
