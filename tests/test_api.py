@@ -69,6 +69,7 @@ def test_numpy_numbers_are_accepted():
     assert model.n_episodes == 3 and type(model.n_episodes) is int
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: the full run's, not the inner loop's
 def test_save_load_round_trips_parameters_and_predictions(tmp_path):
     model = RSReinforce(
         "MlpPolicy",

@@ -15,6 +15,7 @@ from sb3_rsreinforce.envs.optimal_execution import (
 PROBLEM = ExecutionProblem()
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: the full run's, not the inner loop's
 def test_the_execution_studys_summary_from_hand_made_records(tmp_path):
     optimum = almgren_chriss_schedule(-1.5, PROBLEM) / PROBLEM.shares
     best = optimal_certainty_equivalent(-1.5, PROBLEM)
