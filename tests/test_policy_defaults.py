@@ -37,20 +37,19 @@ def test_the_spread_is_a_quarter_of_the_narrowest_range_where_sb3s_would_be_wide
     assert with_initial_spread({}, spaces.Discrete(2), use_sde=False) == {}
 
 
-@pytest.mark.parametrize("algorithm", [RSPPO])
-def test_rsppo_starts_at_a_quarter_of_the_range_and_saves_the_users_own_kwargs(algorithm, tmp_path):
+def test_rsppo_starts_at_a_quarter_of_the_range_and_saves_the_users_own_kwargs(tmp_path):
     env = OptimalExecutionEnv()  # actions in [0, 1]: SB3's standard deviation of 1 would be wider than the range
-    model = algorithm("MlpPolicy", env, beta=-1.0, policy_kwargs={"net_arch": [8]}, **SMALL)
+    model = RSPPO("MlpPolicy", env, beta=-1.0, policy_kwargs={"net_arch": [8]}, **SMALL)
     np.testing.assert_allclose(model.policy.log_std.detach().numpy(), [math.log(0.25)], rtol=1e-6)
     assert model.policy_kwargs == {"net_arch": [8]}  # the user's: load(..., policy_kwargs=...) compares them
     with th.no_grad():
         model.policy.log_std.fill_(-2.0)  # as if learned
     model.save(tmp_path / "model.zip")
-    loaded = algorithm.load(tmp_path / "model.zip", device="cpu", policy_kwargs={"net_arch": [8]})
+    loaded = RSPPO.load(tmp_path / "model.zip", device="cpu", policy_kwargs={"net_arch": [8]})
     np.testing.assert_array_equal(loaded.policy.log_std.detach().numpy(), [-2.0])
-    given = algorithm("MlpPolicy", env, beta=-1.0, policy_kwargs={"net_arch": [8], "log_std_init": 0.0}, **SMALL)
+    given = RSPPO("MlpPolicy", env, beta=-1.0, policy_kwargs={"net_arch": [8], "log_std_init": 0.0}, **SMALL)
     np.testing.assert_array_equal(given.policy.log_std.detach().numpy(), [0.0])
-    sde = algorithm("MlpPolicy", env, beta=-1.0, use_sde=True, policy_kwargs={"net_arch": [8]}, **SMALL)
+    sde = RSPPO("MlpPolicy", env, beta=-1.0, use_sde=True, policy_kwargs={"net_arch": [8]}, **SMALL)
     assert th.all(sde.policy.log_std == 0.0)  # SB3's gSDE default, untouched
 
 

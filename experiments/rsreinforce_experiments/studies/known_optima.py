@@ -337,10 +337,15 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return groups
 
 
+def run_count(summary: dict[str, Any]) -> int:
+    """:return: the runs the summary's groups hold (the sweep is partial below :data:`FULL_RUNS`)"""
+    return sum(group["seeds"] for group in summary.values())
+
+
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The table: per member, task and beta, the regret share, the seeds within 0.5 and (layouts) the route."""
     hours = sum(group["cpu_hours"] for group in summary.values())
-    runs = sum(group["seeds"] for group in summary.values())
+    runs = run_count(summary)
     lines = [f"**Partial**: {runs} of the default sweep's {FULL_RUNS} runs ({SEEDS} seeds)."] if runs < FULL_RUNS else []
     lines += [
         'Every member as a user builds it (`Member("MlpPolicy", env, beta=b, gamma=1)`), one budget per member:',
@@ -404,7 +409,7 @@ def plot(summary: dict[str, Any], path: Path) -> None:
 def write_outputs(records: Sequence[dict[str, Any]], out: Path) -> dict[str, Any]:
     """``summary.json``, ``summary.md`` and ``known_optima.png`` in ``out``."""
     summary = summarize(records)
-    runs = sum(group["seeds"] for group in summary.values())
+    runs = run_count(summary)
     document = {"partial": runs < FULL_RUNS, "runs": runs, "budgets": BUDGETS, "share_cap": SHARE_CAP, "groups": summary}
     write_summary(out, summary_markdown(summary), document)
     if summary:
