@@ -175,6 +175,7 @@ def test_an_env_without_known_parameters_is_rejected():
         set_physics(RiskyChoiceEnv(), length=1.0)
 
 
+@pytest.mark.slow
 def test_highway_traffic_density_is_set_in_the_envs_config_and_thickens_the_traffic_at_reset():
     pytest.importorskip("highway_env")
     import highway_env  # noqa: F401 (registers the envs)

@@ -79,6 +79,7 @@ def sampled_returns(env: SlipperyGridEnv, probabilities: np.ndarray, episodes: i
     return returns
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_value_of_a_stochastic_policy_matches_its_sampled_returns(seed):
     env = SlipperyGridEnv(TINY, slip=0.2, max_steps=10_000)

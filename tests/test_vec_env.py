@@ -22,6 +22,7 @@ def vectorised(mode, vectorization="sync"):
     return GymnasiumVecEnv(gym.make_vec("CartPole-v1", N_ENVS, vectorization, **kwargs))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP], ids=["same_step", "next_step"])
 def test_a_sync_vector_env_steps_exactly_as_dummy_vec_env(mode):
     ours, theirs = vectorised(mode), dummy()
@@ -50,6 +51,7 @@ def test_a_sync_vector_env_steps_exactly_as_dummy_vec_env(mode):
     assert ends > 400 and 50 < truncations < ends - 50  # both kinds of episode end, many times
 
 
+@pytest.mark.slow
 def test_a_native_vector_env_follows_the_single_envs_dynamics_and_hides_its_reset_steps():
     from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
