@@ -2,11 +2,13 @@
 
 import argparse
 import json
+import math
 
 import numpy as np
 import pytest
 
 from rsreinforce_experiments import zoo_runs
+from rsreinforce_experiments.statistics import verdict
 from rsreinforce_experiments.studies import lunar_wind
 from rsreinforce_experiments.studies.lunar_wind import EVAL_EPISODES, LunarRun
 
@@ -86,6 +88,31 @@ def test_the_summary_gives_each_arms_rates_and_returns_as_iqms_over_seeds(tmp_pa
     )
     for figure in ("frontier.png", "wind_sweep.png"):
         assert (tmp_path / figure).stat().st_size > 10_000
+
+
+def test_each_member_arms_criterion_is_given_beside_its_parents_at_the_same_beta(tmp_path):
+    records = [record("ppo", None, 0, 40, 10), record("ppo", None, 1, 20, 30), record("rsppo", -0.01, 0, 10, 10)]
+    document = lunar_wind.write_outputs(records, tmp_path)
+    assert "beside_the_parent" not in document["arms"]["ppo"]  # the parent has no beta of its own
+    cells = document["arms"]["rsppo_beta-0.01"]["beside_the_parent"]
+    assert (cells["beta"], cells["parent"]) == (-0.01, "ppo")
+
+    def by_hand(crashes: int, landings: int) -> float:  # (1/beta) log mean exp(beta R): -100, 200, else 50
+        hovers = 100 - crashes - landings
+        return math.log((crashes * math.exp(1.0) + landings * math.exp(-2.0) + hovers * math.exp(-0.5)) / 100) / -0.01
+
+    own, parent = by_hand(10, 10), (by_hand(40, 10) + by_hand(20, 30)) / 2  # the IQM of two seeds is their mean
+    assert cells["sampled"]["own"]["iqm"] == pytest.approx(own) and cells["sampled"]["parent"]["iqm"] == pytest.approx(parent)
+    assert cells["deterministic"]["own"]["iqm"] == pytest.approx(by_hand(5, 10))  # half the crashes (record())
+    # own 26.1; the parent's seeds -33.9 and 11.9, so its interval [-33.9, 11.9] lies below rsppo's one seed
+    assert cells["sampled"]["parent"]["ci_high"] == pytest.approx(by_hand(20, 30)) and cells["sampled"]["verdict"] == "above"
+    interval = {"iqm": 0.0, "ci_low": -1.0, "ci_high": 1.0}
+    assert [verdict(a, interval) for a in ({"iqm": 0.5, "ci_low": -0.5, "ci_high": 2.0}, {"iqm": -3.0, "ci_low": -4.0,
+            "ci_high": -2.0}, {"iqm": -0.5, "ci_low": -1.5, "ci_high": 0.5})] == ["higher, overlapping", "below",
+            "lower, overlapping"]  # fmt: skip
+    markdown = (tmp_path / "summary.md").read_text().replace("\u00a0", " ")
+    assert "Each member arm's criterion beside its parent's" in markdown
+    assert f"| rsppo_beta-0.01 | -0.01 | ppo | {own:.1f} [{own:.1f}, {own:.1f}] | {parent:.1f} [" in markdown
 
 
 def test_the_frontier_is_risk_evals_own_with_crashes_as_failures():

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from rsreinforce_experiments.runner import add_seed_arguments, seed_range, write_summary
-from rsreinforce_experiments.statistics import interval_cell, iqm_with_interval
+from rsreinforce_experiments.statistics import beside_the_parent, criterion_table, interval_cell, iqm_with_interval
 from rsreinforce_experiments.studies.lunar_wind import RSDQN_CRITICS
 from rsreinforce_experiments.zoo_runs import (
     frontier_result,
@@ -51,6 +51,8 @@ ENV = "highway-fast-v0"
 GYM_PACKAGES = ("highway_env",)
 """What registers the env, for the zoo's ``--gym-packages`` (``args.yml`` keeps it, and ``risk-eval`` imports it)."""
 ALGOS = ("dqn", "rsdqn")
+PARENTS = {"rsdqn": "dqn"}
+"""Each member's parent, whose arm (beta 0) is named as its algorithm: the criterion's comparison."""
 RSDQN_BETAS = (-0.11, -0.33, -1.1)
 """``choose-beta``'s proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot of 2000 steps: TD-error scale
 0.90, largest 3.87; ``choose_beta_rsdqn.json``)."""
@@ -215,9 +217,11 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for record in sorted(records, key=arm_order):
         arms.setdefault(HighwayRun(**record["spec"]).arm, []).append(record)
     summary: dict[str, Any] = {}
+    evaluated_rows: dict[str, list[dict[str, Any]]] = {}
     for arm, all_rows in arms.items():
         spec = all_rows[0]["spec"]
         rows = [row for row in all_rows if "diverged" not in row]
+        evaluated_rows[arm] = rows
         critic = spec["critic"] if spec["algo"] == "rsdqn" else None  # DQN has no LinEx critic (its spec keeps the default)
         entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "critic": critic}
         entry |= {"seeds": len(all_rows), "diverged": len(all_rows) - len(rows)}
@@ -242,6 +246,8 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             for density in DENSITY_SWEEP
         }
         summary[arm] = entry
+    for arm, cells in beside_the_parent(evaluated_rows, summary, PARENTS).items():
+        summary[arm]["beside_the_parent"] = cells
     return summary
 
 
@@ -275,6 +281,8 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = [interval_cell(measures[name], 2) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
+    comparison = {arm: entry["beside_the_parent"] for arm, entry in summary.items() if "beside_the_parent" in entry}
+    lines += criterion_table(comparison, EVAL_EPISODES, 2)
     lines += [
         "Collision rate and speed against vehicles_density (deterministic actions):",
         "",

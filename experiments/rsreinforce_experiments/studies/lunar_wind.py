@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from rsreinforce_experiments.runner import add_seed_arguments, seed_range, write_summary
-from rsreinforce_experiments.statistics import interval_cell, iqm_with_interval
+from rsreinforce_experiments.statistics import beside_the_parent, criterion_table, interval_cell, iqm_with_interval
 from rsreinforce_experiments.zoo_runs import (
     frontier_result,
     sweep_complete,
@@ -51,6 +51,8 @@ ENV_KWARGS = ("enable_wind:True",)
 """gymnasium's wind at its defaults: ``wind_power`` 15, ``turbulence_power`` 1.5."""
 WRAPPER = "env_wrapper:'sb3_rsreinforce.envs.lunar.LunarLanderOutcome'"
 ALGOS = ("ppo", "rsppo", "dqn", "rsdqn")
+PARENTS = {"rsppo": "ppo", "rsdqn": "dqn"}
+"""Each member's parent, whose arm (beta 0) is named as its algorithm: the criterion's comparison."""
 CONFIGS = {"ppo": "rsppo.yml", "rsppo": "rsppo.yml", "dqn": "rsdqn.yml", "rsdqn": "rsdqn.yml"}
 """Where each algorithm's budget is read (our YAML's budgets are rl_zoo3's for the parent)."""
 RSPPO_BETAS = (-0.0029, -0.0088, -0.029)
@@ -223,9 +225,11 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for record in sorted(records, key=arm_order):
         arms.setdefault(LunarRun(**record["spec"]).arm, []).append(record)
     summary: dict[str, Any] = {}
+    evaluated_rows: dict[str, list[dict[str, Any]]] = {}
     for arm, all_rows in arms.items():
         spec = all_rows[0]["spec"]
         rows = [row for row in all_rows if "diverged" not in row]
+        evaluated_rows[arm] = rows
         entry: dict[str, Any] = {"algo": spec["algo"], "beta": spec["beta"], "seeds": len(all_rows)}
         if "critic" in spec:  # the arms run before the preconditioned critic keep their entries as they were
             entry["critic"] = spec["critic"]
@@ -245,6 +249,8 @@ def summarise(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         entry["wind_sweep"] = wind_sweep(rows, "crash_rate")
         entry["wind_sweep_hover_rate"] = wind_sweep(rows, "hover_rate")
         summary[arm] = entry
+    for arm, cells in beside_the_parent(evaluated_rows, summary, PARENTS).items():
+        summary[arm]["beside_the_parent"] = cells
     return summary
 
 
@@ -275,6 +281,8 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = [interval_cell(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
+    comparison = {arm: entry["beside_the_parent"] for arm, entry in summary.items() if "beside_the_parent" in entry}
+    lines += criterion_table(comparison, EVAL_EPISODES, 1)
     winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
     for key, what in (("wind_sweep", "Crash rate"), ("wind_sweep_hover_rate", "Hover rate (truncated at 1000 steps)")):
         lines += [
