@@ -35,6 +35,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 from torch import nn
 
 from sb3_rsreinforce import RSDQN, RSPPO, RSSAC, RSReinforce, make_gymnasium_vec_env
+from sb3_rsreinforce.rsdqn.rsdqn import PARENT_DEFAULTS
 
 POLICY_KWARGS = {"net_arch": {"pi": [16], "vf": [16]}, "activation_fn": nn.ReLU}
 
@@ -64,6 +65,7 @@ def time_algorithm(algo: type, n_envs: int, vec_env: str, steps: int) -> float:
     # RSReinforce: 10 episodes per update, rounded up to a multiple of n_envs (so that no env idles)
     extra: dict[str, Any] = {"n_episodes": n_envs * math.ceil(10 / n_envs)} if algo is RSReinforce else {}
     extra |= {"beta": -0.01} if algo in (RSPPO, RSDQN, RSSAC) else {}
+    extra |= PARENT_DEFAULTS if algo is RSDQN else {}  # DQN's learning rate, target updates and exploration
     value_based = algo in (DQN, RSDQN, *CONTINUOUS)  # Q-networks (and SAC's actor): one hidden layer of 16 too
     policy_kwargs = {"net_arch": [16], "activation_fn": nn.ReLU} if value_based else POLICY_KWARGS
     model = algo("MlpPolicy", env, policy_kwargs=policy_kwargs, seed=0, device="cpu", **extra)

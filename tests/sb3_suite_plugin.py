@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 import stable_baselines3
-from stable_baselines3 import A2C, PPO
+from stable_baselines3 import A2C, DQN, PPO
 
 from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3, RSReinforce
 
@@ -43,10 +43,18 @@ class RSPPOInPPOsPlace(RSPPO):
 
 
 class RSDQNInDQNsPlace(RSDQN):
-    """RSDQN with ``SB3_SUITE_BETA`` for its beta: DQN's arguments mean the same for it."""
+    """
+    RSDQN called as DQN is, with ``SB3_SUITE_BETA`` for its beta: DQN's arguments, positional or not, bound to DQN's
+    signature with DQN's defaults filled in (RSDQN's learning rate, target update interval and exploration fraction
+    default to values of its own).
+    """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **{"beta": BETA, **kwargs})
+        bound = inspect.signature(DQN.__init__).bind(self, *args, **kwargs)
+        bound.apply_defaults()
+        arguments = bound.arguments
+        arguments.pop("self")
+        super().__init__(**{"beta": BETA, **arguments})
 
 
 class RSSACInSACsPlace(RSSAC):

@@ -2,6 +2,7 @@
 equivalents it learns, SB3's contract and clear errors. RSDQN's own train on a tabular critic:
 tests/test_tabular_critics.py."""
 
+import inspect
 import math
 
 import gymnasium as gym
@@ -14,6 +15,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_rsreinforce import RSDQN
+from sb3_rsreinforce.rsdqn.rsdqn import PARENT_DEFAULTS
 from sb3_rsreinforce.common import entropic
 from sb3_rsreinforce.common import reference as tabular
 from sb3_rsreinforce.common.errors import ExponentialWeightError
@@ -26,9 +28,21 @@ SMALL = {
 }  # fmt: skip
 
 
+def test_rsdqns_defaults_are_dqns_but_three_of_its_own():
+    ours, theirs = (inspect.signature(algorithm.__init__).parameters for algorithm in (RSDQN, DQN))
+    differ = [name for name in theirs if ours[name].default != theirs[name].default]
+    assert differ == list(PARENT_DEFAULTS)
+    assert [ours[name].default for name in differ] == [1e-3, 500, 0.3]
+    assert PARENT_DEFAULTS == {name: theirs[name].default for name in differ}
+    model = RSDQN("MlpPolicy", "CartPole-v1", learning_starts=0)
+    assert (model.learning_rate, model.target_update_interval, model.exploration_fraction) == (1e-3, 500, 0.3)
+
+
 @pytest.mark.parametrize("options", [{}, {"precondition": True, "proximal_weight": 1.0}])
 def test_at_beta_zero_rsdqn_is_dqn_seed_for_seed(options):
-    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, critic_options=options, **SMALL).learn(600)
+    # Given DQN's defaults where RSDQN has its own (SMALL gives both the target update interval)
+    given = {**PARENT_DEFAULTS, **SMALL}
+    ours = RSDQN("MlpPolicy", "CartPole-v1", beta=0.0, critic_options=options, **given).learn(600)
     theirs = DQN("MlpPolicy", "CartPole-v1", **SMALL).learn(600)
     for mine, reference in zip(ours.policy.parameters(), theirs.policy.parameters(), strict=True):
         assert th.equal(mine, reference)

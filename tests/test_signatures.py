@@ -6,9 +6,12 @@ import pytest
 from stable_baselines3 import DDPG, DQN, PPO, SAC, TD3
 
 from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3
+from sb3_rsreinforce.rsdqn.rsdqn import PARENT_DEFAULTS
 
 SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3), (RSDDPG, DDPG)]
 """Every (risk-sensitive member, SB3 parent) pair."""
+OWN_DEFAULTS = {RSDQN: set(PARENT_DEFAULTS)}
+"""Parameters whose default is the member's own (DQN's are Atari's: RSDQN's docstring, and tests/test_rsdqn.py)."""
 
 
 def positional(cls: type) -> list[inspect.Parameter]:
@@ -23,8 +26,8 @@ def positional(cls: type) -> list[inspect.Parameter]:
 def test_positional_parameters_are_the_parents_in_its_order_and_the_rest_keyword_only(child, parent):
     ours, theirs = positional(child), positional(parent)
     assert [p.name for p in ours] == [p.name for p in theirs]  # no parameter of ours slipped in between
-    for mine, its in zip(ours, theirs, strict=True):
-        assert mine.default == its.default, mine.name
+    differ = {mine.name for mine, its in zip(ours, theirs, strict=True) if mine.default != its.default}
+    assert differ == OWN_DEFAULTS.get(child, set())
     extra = set(inspect.signature(child.__init__).parameters) - set(inspect.signature(parent.__init__).parameters)
     assert extra and all(
         inspect.signature(child.__init__).parameters[name].kind is inspect.Parameter.KEYWORD_ONLY for name in extra

@@ -19,6 +19,8 @@ from sb3_rsreinforce.common.risk_logging import RiskLogging
 from sb3_rsreinforce.rsdqn.policies import CnnPolicy, LogPartitionEstimate, MlpPolicy, MultiInputPolicy, RSDQNPolicy
 
 SelfRSDQN = TypeVar("SelfRSDQN", bound="RSDQN")
+PARENT_DEFAULTS: dict[str, Any] = {"learning_rate": 1e-4, "target_update_interval": 10_000, "exploration_fraction": 0.1}
+"""DQN's defaults where RSDQN has its own (the class docstring says why): ``RSDQN(..., **PARENT_DEFAULTS)`` takes DQN's."""
 
 
 class RSDQN(CheckedInputs, RiskLogging, DQN):
@@ -49,10 +51,18 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
 
     Every parameter but ``beta``, ``double_q``, ``critic_options`` and ``cvar_alpha`` is DQN's, in DQN's order, so a
     positional call means what it means for DQN (see SB3's DQN for its paper and code). Those four are keyword-only.
+    Three defaults differ from DQN's, which are Atari's (ten million frames, where a target update every 10,000 steps
+    is a thousand of them): ``learning_rate=1e-3`` (DQN: 1e-4), ``target_update_interval=500`` (10,000) and
+    ``exploration_fraction=0.3`` (0.1). With DQN's, a run of tens of thousands of steps updates its target a handful
+    of times and stops exploring before the criterion has seen the hazards it must avoid: on the known-optima
+    benchmark's risky-path layouts RSDQN then took the risk-neutral route below the switch and missed the optimal one
+    above it. RL Zoo's tuned DQN settings for the classic-control tasks lie around these values. Given DQN's three
+    (:data:`PARENT_DEFAULTS`), ``beta == 0`` is DQN seed for seed.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, ...)
     :param env: The environment to learn from (if registered in Gym, can be str)
     :param learning_rate: The learning rate, it can be a function of the current progress remaining (from 1 to 0)
+        (DQN's default: 1e-4)
     :param buffer_size: size of the replay buffer
     :param learning_starts: how many steps of the model to collect transitions for before learning starts
     :param batch_size: Minibatch size for each gradient update
@@ -66,8 +76,10 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
     :param replay_buffer_kwargs: Keyword arguments to pass to the replay buffer on creation.
     :param optimize_memory_usage: Enable a memory efficient variant of the replay buffer at a cost of more complexity.
     :param n_steps: When n_step > 1, uses n-step return (with the NStepReplayBuffer) when updating the Q-value network.
-    :param target_update_interval: update the target network every ``target_update_interval`` environment steps.
+    :param target_update_interval: update the target network every ``target_update_interval`` environment steps
+        (DQN's default: 10,000).
     :param exploration_fraction: fraction of entire training period over which the exploration rate is reduced
+        (DQN's default: 0.1)
     :param exploration_initial_eps: initial value of random action probability
     :param exploration_final_eps: final value of random action probability
     :param max_grad_norm: The maximum value for the gradient clipping (at ``beta == 0``: the LinEx gradient is not clipped)
@@ -100,7 +112,7 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         self,
         policy: str | type[DQNPolicy],
         env: GymEnv | str,
-        learning_rate: float | Schedule = 1e-4,
+        learning_rate: float | Schedule = 1e-3,
         buffer_size: int = 1_000_000,
         learning_starts: int = 100,
         batch_size: int = 32,
@@ -112,8 +124,8 @@ class RSDQN(CheckedInputs, RiskLogging, DQN):
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
         n_steps: int = 1,
-        target_update_interval: int = 10_000,
-        exploration_fraction: float = 0.1,
+        target_update_interval: int = 500,
+        exploration_fraction: float = 0.3,
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.05,
         max_grad_norm: float = 10,
