@@ -1,6 +1,6 @@
 """Summaries over seeds for every study: the library's IQM with 95% bootstrap intervals, smoothing, thresholds."""
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -84,7 +84,7 @@ def verdict(own: dict[str, float], parent: dict[str, float]) -> str:
 
 
 def beside_the_parent(
-    arms: dict[str, Sequence[dict[str, Any]]], summary: dict[str, Any], parents: dict[str, str]
+    arms: Mapping[str, Sequence[dict[str, Any]]], summary: dict[str, Any], parents: Mapping[str, str]
 ) -> dict[str, Any]:
     """
     Each member arm's own criterion beside its parent's: for every evaluated arm whose algorithm has a parent in
