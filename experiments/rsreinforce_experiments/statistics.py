@@ -109,8 +109,12 @@ def beside_the_parent(
     return result
 
 
-def criterion_table(comparison: dict[str, Any], episodes: int, digits: int) -> list[str]:
-    """:return: the Markdown lines of :func:`beside_the_parent`'s result (none where it is empty), ``digits`` decimals"""
+def criterion_table(summary: dict[str, Any], episodes: int, digits: int) -> list[str]:
+    """
+    :param summary: a study's arms, whose member arms hold :func:`beside_the_parent`'s cells as ``beside_the_parent``
+    :return: the Markdown lines of those cells (none where no arm has them), with ``digits`` decimals
+    """
+    comparison = {arm: entry["beside_the_parent"] for arm, entry in summary.items() if "beside_the_parent" in entry}
     if not comparison:
         return []
     lines = [

@@ -281,8 +281,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = [interval_cell(measures[name], 2) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
-    comparison = {arm: entry["beside_the_parent"] for arm, entry in summary.items() if "beside_the_parent" in entry}
-    lines += criterion_table(comparison, EVAL_EPISODES, 2)
+    lines += criterion_table(summary, EVAL_EPISODES, 2)
     lines += [
         "Collision rate and speed against vehicles_density (deterministic actions):",
         "",

@@ -281,8 +281,7 @@ def table(summary: dict[str, Any], partial: bool) -> str:
                 cells = [interval_cell(measures[name], 2 if "rate" in name else 1) for name in MEASURES]
             lines.append(f"| {arm} | {seeds} | " + " | ".join(cells) + " |")
         lines.append("")
-    comparison = {arm: entry["beside_the_parent"] for arm, entry in summary.items() if "beside_the_parent" in entry}
-    lines += criterion_table(comparison, EVAL_EPISODES, 1)
+    lines += criterion_table(summary, EVAL_EPISODES, 1)
     winds = " | ".join(f"wind {wind:g}" for wind in WIND_SWEEP)
     for key, what in (("wind_sweep", "Crash rate"), ("wind_sweep_hover_rate", "Hover rate (truncated at 1000 steps)")):
         lines += [
