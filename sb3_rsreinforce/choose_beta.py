@@ -8,7 +8,8 @@ values of ``|beta| * scale`` (:func:`sb3_rsreinforce.common.risk.propose_betas`)
 The pilot is the member at ``beta = 0`` (PPO, DQN, REINFORCE exactly) with the shipped zoo entry's other settings,
 built the way ``rsreinforce-zoo train`` builds it, for ``--pilot-steps`` (default: a tenth of the entry's budget).
 What it measures: RSPPO's GAE advantages of the last rollouts, RSReinforce's episode returns (the last 100
-episodes), the TD errors ``y - Q(s, a)`` of RSDQN, RSSAC, RSTD3 and RSDDPG on its replay buffer.
+episodes), the TD errors ``y - Q(s, a)`` of RSDQN, RSSAC, RSTD3 and RSDDPG on its replay buffer, and the quantiles'
+deviations from their mean (the return's spread at each ``(s, a)``) of RSQRDQN and RSTQC on theirs.
 """
 
 import argparse
@@ -40,6 +41,8 @@ QUANTITIES = {
     "rssac": "td_error",
     "rstd3": "td_error",
     "rsddpg": "td_error",
+    "rsqrdqn": "return_spread",
+    "rstqc": "return_spread",
 }
 """What beta multiplies in each member's exponential, as :func:`pilot_samples` names it."""
 PILOT_SAMPLES = 10_000
@@ -104,16 +107,39 @@ def twin_critic_errors(model: SAC | TD3, data: ReplayBufferSamples) -> np.ndarra
     return errors.cpu().numpy().reshape(-1).astype(np.float64)
 
 
+def quantile_spreads(model: OffPolicyAlgorithm, data: ReplayBufferSamples) -> np.ndarray | None:
+    """
+    What beta multiplies in a quantile critic's certainty equivalent, ``(1/beta) log mean_i exp(beta theta_i)``: the
+    quantiles' deviations from their mean, ``theta_i(s, a) - mean_i theta_i(s, a)``, at each transition's ``(s, a)``
+    (QR-DQN's and RSQRDQN's quantile network; TQC's and RSTQC's critics, pooled). Their standard deviation is the
+    return's spread at ``(s, a)``, as the critic sees it.
+
+    :return: the deviations, or None for a model with no quantile critic
+    """
+    with th.no_grad():
+        if hasattr(model, "quantile_net"):  # (batch, n_quantiles, n_actions) at the taken actions
+            quantiles = model.quantile_net(data.observations)
+            index = data.actions.long()[..., None].expand(-1, quantiles.shape[1], 1)
+            quantiles = quantiles.gather(dim=2, index=index).squeeze(dim=2)
+        elif hasattr(model.policy.critic, "quantiles_total"):  # TQC's critics: (batch, n_critics, n_quantiles)
+            quantiles = model.policy.critic(data.observations, data.actions).flatten(start_dim=1)
+        else:
+            return None
+    deviations = quantiles - quantiles.mean(dim=1, keepdim=True)
+    return deviations.cpu().numpy().reshape(-1).astype(np.float64)
+
+
 def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = None) -> tuple[str, np.ndarray]:
     """
     What beta multiplies, from a risk-neutral model after its pilot run (``learn``): the last 100 episode returns of
     RSReinforce (its Monitor's), the GAE advantages of PPO, A2C or RSPPO (those ``advantages`` kept, else the last
     rollout's), or the TD errors of RSDQN, or of SAC, RSSAC, TD3, RSTD3, DDPG and RSDDPG (each critic,
-    :func:`twin_critic_errors`), on ``PILOT_SAMPLES`` transitions of its replay buffer.
+    :func:`twin_critic_errors`), or the quantiles' spreads of QR-DQN, RSQRDQN, TQC and RSTQC
+    (:func:`quantile_spreads`), on ``PILOT_SAMPLES`` transitions of its replay buffer.
 
     :param model: the pilot, at ``beta == 0`` (or an SB3 on-policy parent), after ``learn``
     :param advantages: the callback that was passed to the on-policy pilot's ``learn``
-    :return: the quantity's name (``"return"``, ``"advantage"`` or ``"td_error"``) and its samples
+    :return: the quantity's name (``"return"``, ``"advantage"``, ``"td_error"`` or ``"return_spread"``) and its samples
     :raises ValueError: if the model is not risk-neutral, or has not collected anything yet
     :raises TypeError: for another kind of model
     """
@@ -137,10 +163,14 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
         return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
     if isinstance(model, SAC | TD3):
         return "td_error", twin_critic_errors(model, replay_sample(model))
+    if isinstance(model, OffPolicyAlgorithm) and (hasattr(model, "quantile_net") or hasattr(model.policy, "critic")):
+        spreads = quantile_spreads(model, replay_sample(model))
+        if spreads is not None:
+            return "return_spread", spreads
     kind = type(model).__name__
     raise TypeError(
-        "pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC, RSSAC, TD3, RSTD3, DDPG or "
-        f"RSDDPG, got {kind}"
+        "pilot_samples takes RSReinforce, an on-policy actor-critic (PPO, RSPPO), RSDQN, SAC, RSSAC, TD3, RSTD3, DDPG, "
+        f"RSDDPG, QR-DQN, RSQRDQN, TQC or RSTQC, got {kind}"
     )
 
 

@@ -183,12 +183,12 @@ def test_weights_whose_square_overflows_raise_a_clear_error_not_a_nan(baseline, 
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
-@pytest.mark.parametrize("algorithm", ["RSReinforce", "RSPPO", "RSDQN", "RSSAC", "RSTD3", "RSDDPG"])
+@pytest.mark.parametrize("algorithm", ["RSReinforce", "RSPPO", "RSDQN", "RSSAC", "RSTD3", "RSDDPG", "RSQRDQN", "RSTQC"])
 def test_vecnormalize_reward_normalisation_is_warned_about_by_every_member(algorithm):
     import sb3_rsreinforce
 
     cls = getattr(sb3_rsreinforce, algorithm)
-    env_id = "Pendulum-v1" if algorithm in ("RSSAC", "RSTD3", "RSDDPG") else "CartPole-v1"
+    env_id = "Pendulum-v1" if algorithm in ("RSSAC", "RSTD3", "RSDDPG", "RSTQC") else "CartPole-v1"
     kwargs = {"n_episodes": 2} if algorithm == "RSReinforce" else {}
     env = VecNormalize(make_vec_env(env_id, n_envs=2), norm_obs=True, norm_reward=True)
     with pytest.warns(UserWarning, match=rf"norm_reward.*Use norm_reward=False with {algorithm}\."):

@@ -190,3 +190,21 @@ def test_help_is_plain_text_and_algo_defaults_to_trains(capsys):
     assert info.value.code == 0 and "rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3" in out
     assert "``" not in out and ":func:" not in out
     assert parse_args(["--env", "CartPole-v1"]).algo == "rsreinforce"  # train's default --algo
+
+
+@pytest.mark.parametrize("member", ["RSQRDQN", "RSTQC"])
+def test_a_quantile_critics_pilot_measures_the_quantiles_spread(member):
+    import sb3_rsreinforce
+    from sb3_rsreinforce.choose_beta import choose_beta, pilot_samples
+
+    cls = getattr(sb3_rsreinforce, member)
+    env = "CartPole-v1" if member == "RSQRDQN" else "Pendulum-v1"
+    kwargs = {"policy_kwargs": {"net_arch": [16], "n_quantiles": 4}, "learning_starts": 50, "batch_size": 16, "seed": 0}
+    result = choose_beta(cls("MlpPolicy", env, beta=0.0, **kwargs), 120)
+    assert result["quantity"] == "return_spread" and result["scale"] > 0
+    model = cls("MlpPolicy", env, beta=0.0, **kwargs).learn(120)
+    quantity, spreads = pilot_samples(model)
+    per_pair = spreads.reshape(-1, 4 if member == "RSQRDQN" else 8)  # 4 quantiles, or 2 critics x 4 pooled
+    assert quantity == "return_spread" and np.allclose(per_pair.sum(axis=1), 0, atol=1e-5)  # deviations from the mean
+    with pytest.raises(ValueError, match="risk-neutral"):
+        pilot_samples(cls("MlpPolicy", env, beta=-0.1, **kwargs))

@@ -123,6 +123,10 @@ def test_fresh_install_names_the_missing_extras(fresh_install, tmp_path):
         assert result.returncode != 0 and "Traceback" not in result.stderr, (extra, result.stderr[-2000:])
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and f'pip install "sb3-rsreinforce[{extra}] @ git+' in lines[0], (extra, result.stderr)
+    code = "import sb3_rsreinforce\ntry:\n    sb3_rsreinforce.RSTQC\nexcept ImportError as error:\n    print(error)"
+    result = run_in(venv, "python", "-c", code, cwd=tmp_path)  # the package itself imports without sb3-contrib
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert 'pip install "sb3-rsreinforce[contrib] @ git+' in result.stdout and "sb3_contrib" in result.stdout
 
 
 @pytest.mark.slow
@@ -150,5 +154,5 @@ def test_the_declared_floors_are_the_ones_ci_installs():
     lines = (ROOT / ".ci" / "floors.txt").read_text().splitlines()
     pins = [line.split("==") for line in lines if "==" in line and not line.startswith("#")]
     assert {name.lower().replace("_", "-"): version for name, version in pins} == {
-        name: declared[name] for name in ("stable-baselines3", "rl-zoo3", "gymnasium", "numpy", "tensorboard")
+        name: declared[name] for name in ("stable-baselines3", "rl-zoo3", "sb3-contrib", "gymnasium", "numpy", "tensorboard")
     }

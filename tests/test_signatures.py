@@ -3,15 +3,18 @@
 import inspect
 
 import pytest
+from sb3_contrib import QRDQN, TQC
 from stable_baselines3 import DDPG, DQN, PPO, SAC, TD3
 
-from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSSAC, RSTD3
+from sb3_rsreinforce import RSDDPG, RSDQN, RSPPO, RSQRDQN, RSSAC, RSTD3, RSTQC
 from sb3_rsreinforce.rsdqn.rsdqn import PARENT_DEFAULTS
+from sb3_rsreinforce.rsqrdqn.rsqrdqn import PARENT_DEFAULTS as QRDQN_DEFAULTS
 
-SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3), (RSDDPG, DDPG)]
-"""Every (risk-sensitive member, SB3 parent) pair."""
-OWN_DEFAULTS = {RSDQN: set(PARENT_DEFAULTS)}
-"""Parameters whose default is the member's own (DQN's are Atari's: RSDQN's docstring, and tests/test_rsdqn.py)."""
+SUBCLASSES = [(RSPPO, PPO), (RSDQN, DQN), (RSSAC, SAC), (RSTD3, TD3), (RSDDPG, DDPG), (RSQRDQN, QRDQN), (RSTQC, TQC)]
+"""Every (risk-sensitive member, SB3 or sb3-contrib parent) pair."""
+OWN_DEFAULTS = {RSDQN: set(PARENT_DEFAULTS), RSQRDQN: set(QRDQN_DEFAULTS)}
+"""Parameters whose default is the member's own (DQN's and QR-DQN's are Atari's: the members' docstrings, and
+tests/test_rsdqn.py and tests/test_rsqrdqn.py)."""
 
 
 def positional(cls: type) -> list[inspect.Parameter]:
@@ -64,7 +67,7 @@ def test_rsreinforces_positional_parameters_are_on_policy_algorithms_in_its_orde
     assert (model.learning_rate, model.n_episodes, model.gamma, model.beta) == (3e-4, 4, 0.9, -0.01)
 
 
-@pytest.mark.parametrize("name", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg"])
+@pytest.mark.parametrize("name", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg", "rsqrdqn", "rstqc"])
 def test_each_algorithm_uses_and_re_exports_its_own_policies(name):
     import importlib
 

@@ -276,6 +276,51 @@ def test_every_rsdqn_entry_builds_an_rsdqn_model_through_the_zoo_from_the_shippe
     )  # fmt: skip
 
 
+QUANTILE_MEMBERS = [
+    (algo, env_id)
+    for algo in ("rsqrdqn", "rstqc")
+    for env_id in yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("algo", "env_id"), QUANTILE_MEMBERS)
+def test_every_rsqrdqn_and_rstqc_entry_is_rl_zoo3s_plus_beta_and_builds_its_model(algo, env_id, tmp_path, monkeypatch):
+    import rl_zoo3.exp_manager
+
+    from sb3_rsreinforce import RSQRDQN, RSTQC
+
+    built = {}
+    monkeypatch.setattr(rl_zoo3.exp_manager.ExperimentManager, "learn", lambda self, model: built.setdefault("model", model))
+    zoo.main(["train", "--algo", algo, "--env", env_id, "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"])
+    model, entry = built["model"], yaml.safe_load((ROOT / "zoo_configs" / f"{algo}.yml").read_text())[env_id]
+    parent = algo.removeprefix("rs")
+    parent_entry = yaml.safe_load((Path(rl_zoo3.exp_manager.__file__).parent / "hyperparams" / f"{parent}.yml").read_text())
+    assert type(model) is {"rsqrdqn": RSQRDQN, "rstqc": RSTQC}[algo] and model.beta == entry["beta"] < 0
+    assert {key: value for key, value in entry.items() if key != "beta"} == parent_entry[env_id]  # rl_zoo3's, plus beta
+    if algo == "rsqrdqn":
+        assert model.n_quantiles == int(entry["policy_kwargs"].split("n_quantiles=")[1].rstrip(")"))
+        assert model.target_update_interval == entry["target_update_interval"]
+
+
+@pytest.mark.parametrize("algo", ["rsqrdqn", "rstqc"])
+def test_the_quantile_members_samplers_are_their_parents_plus_beta(algo):
+    from sb3_rsreinforce import RSQRDQN, RSTQC
+
+    common = {"one_minus_gamma": 0.01, "learning_rate": 1e-3, "batch_size_pow": 6, "net_arch": "small"}
+    own = (
+        {"n_quantiles": 25, "exploration_final_eps": 0.05, "exploration_fraction": 0.2, "target_update_interval": 500,
+         "train_freq": 4, "subsample_steps": 2}
+        if algo == "rsqrdqn"
+        else {"train_freq": 8, "tau": 0.01, "n_quantiles": 25, "top_quantiles_to_drop_per_net": 2}
+    )  # fmt: skip
+    trial = optuna.trial.FixedTrial({"beta_sign": "negative", "abs_beta": 0.05, **common, **own})
+    params = zoo.samplers()[algo](trial, n_actions=2, n_envs=1, additional_args={"using_her_replay_buffer": False})
+    assert params["beta"] == -0.05 and params["policy_kwargs"]["n_quantiles"] == 25
+    assert zoo.converters()[algo](trial.params) == params  # what --trial-id trains
+    RSQRDQN("MlpPolicy", "CartPole-v1", **params) if algo == "rsqrdqn" else RSTQC("MlpPolicy", "Pendulum-v1", **params)
+
+
 def zoo_entries():
     for path in CONFIGS:
         for env_id in yaml.safe_load(path.read_text()):

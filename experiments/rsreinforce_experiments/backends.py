@@ -54,13 +54,41 @@ def strike(fault: str | None, name: str) -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
+def keep_freed_memory() -> bool:
+    """
+    Ask glibc's allocator to keep freed memory for reuse, rather than give blocks of a few MB back to the system
+    after each use (its defaults: blocks over 128 KiB mapped and unmapped anew, the heap's top trimmed past 128 KiB).
+    A quantile critic's loss builds tensors of ``batch * N * N`` floats at every step (5 MB for QR-DQN's 200
+    quantiles); with the defaults, mapping and faulting them in took 29% of a step's CPU time in the kernel. Nothing
+    computed changes.
+
+    :return: whether the allocator took the settings (False off glibc: nothing is done)
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        mallopt = ctypes.CDLL(name).mallopt if name else None
+    except (OSError, AttributeError):
+        mallopt = None
+    if mallopt is None:
+        return False
+    trim_threshold, mmap_threshold = -1, -3  # glibc's M_TRIM_THRESHOLD and M_MMAP_THRESHOLD
+    return bool(mallopt(trim_threshold, 1 << 30)) and bool(mallopt(mmap_threshold, 1 << 25))  # 32 MiB: glibc's largest
+
+
 def train_in_worker(spec: Run, out: str, fault: str | None = None) -> dict[str, Any]:
-    """Worker entry point of both backends: one torch thread (for the run's own subprocesses too), then train."""
+    """
+    Worker entry point of both backends: one torch thread (for the run's own subprocesses too), freed memory kept
+    (:func:`keep_freed_memory`), then train.
+    """
     import torch as th
 
     strike(fault, spec.name)
     os.environ["OMP_NUM_THREADS"] = "1"
     th.set_num_threads(1)
+    keep_freed_memory()
     return spec.train(Path(out))
 
 

@@ -80,6 +80,11 @@ def saved_by(keys: set[str], policy_class: type) -> str:
     from stable_baselines3.sac.policies import SACPolicy
 
     ours = "beta" in keys
+    modules = {cls.__module__ for cls in policy_class.__mro__}  # sb3-contrib's parents, without importing it
+    if "sb3_contrib.qrdqn.policies" in modules:
+        return "RSQRDQN" if ours else "QRDQN"
+    if "sb3_contrib.tqc.policies" in modules:
+        return "RSTQC" if ours else "TQC"
     if issubclass(policy_class, ActorCriticPolicy):
         if "n_episodes" in keys:
             return "RSReinforce"
@@ -184,12 +189,16 @@ class CheckedInputs(BaseAlgorithm):
         if isinstance(path, (str, os.PathLike)) and not (custom_objects or {}).get("policy_class"):
             data = saved_data(path)
             saved = saved_policy_class(data) if data is not None else None
-            # each of our policies, and the SB3 policy it extends (RSDQNPolicy: DQNPolicy, which older RSDQN files hold)
+            # each of our policies, and the SB3 (or sb3-contrib) policy it extends (RSDQNPolicy: DQNPolicy, which older RSDQN
+            # files hold)
             accepted = tuple(
                 {
                     candidate
                     for policy in cls.policy_aliases.values()
-                    for candidate in (policy, next(c for c in policy.__mro__ if c.__module__.startswith("stable_baselines3")))
+                    for candidate in (
+                        policy,
+                        next(c for c in policy.__mro__ if c.__module__.startswith(("stable_baselines3", "sb3_contrib"))),
+                    )
                 }
             )
             if saved is not None and accepted and not issubclass(saved, accepted):

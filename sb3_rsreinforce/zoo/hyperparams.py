@@ -20,7 +20,7 @@ ALGO = "rsreinforce"
 """The default ``--algo``."""
 CONFIG_FILES = {
     ALGO: "rsreinforce.yml", "rsppo": "rsppo.yml", "rsdqn": "rsdqn.yml", "rssac": "rssac.yml", "rstd3": "rstd3.yml",
-    "rsddpg": "rsddpg.yml",
+    "rsddpg": "rsddpg.yml", "rsqrdqn": "rsqrdqn.yml", "rstqc": "rstqc.yml",
 }  # fmt: skip
 """The shipped config that ``train`` reads for each of our algorithms, without ``--conf-file``."""
 NET_ARCHS = {
@@ -164,16 +164,18 @@ def samplers() -> dict[str, Sampler]:
         "rssac": beta_sampler(zoo.sample_sac_params),
         "rstd3": beta_sampler(zoo.sample_td3_params),
         "rsddpg": beta_sampler(zoo.sample_td3_params),
+        "rsqrdqn": beta_sampler(zoo.sample_qrdqn_params),
+        "rstqc": beta_sampler(zoo.sample_tqc_params),
     }
 
 
 def converters() -> dict[str, Callable[..., dict[str, Any]]]:
-    """:return: our entries in rl_zoo3's ``HYPERPARAMS_CONVERTER`` (one off-policy converter for the four off-policy ones)"""
+    """:return: our entries in rl_zoo3's ``HYPERPARAMS_CONVERTER`` (one off-policy converter for the six off-policy ones)"""
     from rl_zoo3 import hyperparams_opt as zoo
 
     off_policy = beta_converter(zoo.convert_offpolicy_params)
     return {
         ALGO: convert_rsreinforce_params,
         "rsppo": beta_converter(zoo.convert_onpolicy_params),
-        **dict.fromkeys(("rsdqn", "rssac", "rstd3", "rsddpg"), off_policy),
+        **dict.fromkeys(("rsdqn", "rssac", "rstd3", "rsddpg", "rsqrdqn", "rstqc"), off_policy),
     }

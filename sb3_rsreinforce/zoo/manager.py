@@ -14,12 +14,17 @@ from typing import Any
 from sb3_rsreinforce.rsddpg import RSDDPG
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
+from sb3_rsreinforce.rsqrdqn import RSQRDQN  # sb3-contrib comes with rl_zoo3 (the zoo extra)
 from sb3_rsreinforce.rsreinforce import RSReinforce
 from sb3_rsreinforce.rssac import RSSAC
 from sb3_rsreinforce.rstd3 import RSTD3
+from sb3_rsreinforce.rstqc import RSTQC
 from sb3_rsreinforce.zoo.hyperparams import ALGO, converters, samplers
 
-ALGOS = {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG}
+ALGOS = {
+    ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG, "rsqrdqn": RSQRDQN,
+    "rstqc": RSTQC,
+}  # fmt: skip
 """Our entries in rl_zoo3's ``ALGOS``: the ``--algo`` names."""
 
 
