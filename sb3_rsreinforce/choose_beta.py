@@ -107,24 +107,28 @@ def twin_critic_errors(model: SAC | TD3, data: ReplayBufferSamples) -> np.ndarra
     return errors.cpu().numpy().reshape(-1).astype(np.float64)
 
 
-def quantile_spreads(model: OffPolicyAlgorithm, data: ReplayBufferSamples) -> np.ndarray | None:
+def quantile_spreads(model: OffPolicyAlgorithm) -> np.ndarray | None:
     """
     What beta multiplies in a quantile critic's certainty equivalent, ``(1/beta) log mean_i exp(beta theta_i)``: the
     quantiles' deviations from their mean, ``theta_i(s, a) - mean_i theta_i(s, a)``, at each transition's ``(s, a)``
-    (QR-DQN's and RSQRDQN's quantile network; TQC's and RSTQC's critics, pooled). Their standard deviation is the
-    return's spread at ``(s, a)``, as the critic sees it.
+    (QR-DQN's and RSQRDQN's quantile network; TQC's and RSTQC's critics, pooled), on ``PILOT_SAMPLES`` transitions of
+    its replay buffer. Their standard deviation is the return's spread at ``(s, a)``, as the critic sees it.
 
     :return: the deviations, or None for a model with no quantile critic
+    :raises ValueError: if its replay buffer holds fewer than 2 transitions
     """
+    quantile_net: Any = getattr(model, "quantile_net", None)
+    critic: Any = getattr(model.policy, "critic", None)
+    if quantile_net is None and not hasattr(critic, "quantiles_total"):
+        return None
+    data = replay_sample(model)
     with th.no_grad():
-        if hasattr(model, "quantile_net"):  # (batch, n_quantiles, n_actions) at the taken actions
-            quantiles = model.quantile_net(data.observations)
+        if quantile_net is not None:  # (batch, n_quantiles, n_actions) at the taken actions
+            quantiles = quantile_net(data.observations)
             index = data.actions.long()[..., None].expand(-1, quantiles.shape[1], 1)
             quantiles = quantiles.gather(dim=2, index=index).squeeze(dim=2)
-        elif hasattr(model.policy.critic, "quantiles_total"):  # TQC's critics: (batch, n_critics, n_quantiles)
-            quantiles = model.policy.critic(data.observations, data.actions).flatten(start_dim=1)
-        else:
-            return None
+        else:  # TQC's critics: (batch, n_critics, n_quantiles)
+            quantiles = critic(data.observations, data.actions).flatten(start_dim=1)
     deviations = quantiles - quantiles.mean(dim=1, keepdim=True)
     return deviations.cpu().numpy().reshape(-1).astype(np.float64)
 
@@ -163,8 +167,8 @@ def pilot_samples(model: BaseAlgorithm, advantages: RolloutAdvantages | None = N
         return "td_error", errors.cpu().numpy().reshape(-1).astype(np.float64)
     if isinstance(model, SAC | TD3):
         return "td_error", twin_critic_errors(model, replay_sample(model))
-    if isinstance(model, OffPolicyAlgorithm) and (hasattr(model, "quantile_net") or hasattr(model.policy, "critic")):
-        spreads = quantile_spreads(model, replay_sample(model))
+    if isinstance(model, OffPolicyAlgorithm):
+        spreads = quantile_spreads(model)
         if spreads is not None:
             return "return_spread", spreads
     kind = type(model).__name__

@@ -38,7 +38,7 @@ OUT = "runs/risky_path"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
 DEFAULT_ARMS = ("raw", "centred", "value")
-ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch", "rsdqn")
+ARMS = (*DEFAULT_ARMS, "rsppo", "rsppo_tilt", "rsppo_minibatch", "rsdqn", "rsqrdqn")
 SAME_AT_BETA_ZERO = ("centred", "rsppo_tilt", "rsppo_minibatch")
 """Arms that are another arm's runs at beta 0 (``raw``'s, or ``rsppo``'s, which runs ``PPO.train`` there)."""
 BETAS = (0.1, 0.0, -0.05, -0.1, -0.2, -0.3, -0.5)
@@ -62,15 +62,18 @@ def arm_kwargs(arm: str, beta: float) -> dict[str, Any]:
         "rsppo_unnormalised": {"gamma": 1.0, "normalize_advantage": False},
         # DQN's defaults are Atari's (1e7 steps): a target update every 1e4 steps is 6 in a run here
         "rsdqn": {"gamma": 1.0, "learning_rate": 1e-3, "target_update_interval": 500, "exploration_fraction": 0.3},
+        "rsqrdqn": {"gamma": 1.0},  # RSQRDQN's defaults are rsdqn's three
     }
     return {"beta": beta, **own[arm]}
 
 
 def arm_model(arm: str, beta: float, seed: int, env: Any) -> Any:
-    """:return: the arm's model (RSReinforce, RSPPO or RSDQN with :func:`arm_kwargs`) on ``env``, on the CPU"""
+    """:return: the arm's model (RSReinforce, RSPPO, RSDQN or RSQRDQN with :func:`arm_kwargs`) on ``env``, on the CPU"""
     from sb3_rsreinforce import RSDQN, RSPPO, RSReinforce
 
-    algorithm = RSPPO if arm.startswith("rsppo") else RSDQN if arm == "rsdqn" else RSReinforce
+    algorithm: Any = RSPPO if arm.startswith("rsppo") else RSDQN if arm == "rsdqn" else RSReinforce
+    if arm == "rsqrdqn":
+        from sb3_rsreinforce import RSQRDQN as algorithm
     return algorithm("MlpPolicy", env, seed=seed, device="cpu", **arm_kwargs(arm, beta))
 
 
@@ -110,24 +113,35 @@ def policy_probabilities(model: Any, n_cells: int) -> np.ndarray:
 
     with th.no_grad():
         observations = th.eye(n_cells, device=model.device)
-        if hasattr(model, "q_net"):
-            greedy = model.q_net(observations).argmax(dim=1).cpu().numpy()
+        if (q_values := critic_values(model, observations)) is not None:
+            greedy = q_values.argmax(dim=1).cpu().numpy()
             probabilities = np.full((n_cells, 4), model.exploration_rate / 4)
             probabilities[np.arange(n_cells), greedy] += 1 - model.exploration_rate
             return probabilities
         return model.policy.get_distribution(observations).distribution.probs.cpu().numpy().astype(np.float64)
 
 
-def start_q_values(model: Any, grid: Any) -> list[float] | None:
-    """A Q-network's values of the four moves at the start (None for a policy-gradient model)."""
+def critic_values(model: Any, observations: Any) -> Any:
+    """
+    A value critic's ``Q(s, a)`` of each move, ``(batch, 4)``: RSDQN's Q-network, or the certainty equivalent of
+    RSQRDQN's quantiles; None for a policy-gradient model.
+    """
     import torch as th
 
-    if not hasattr(model, "q_net"):
-        return None
     with th.no_grad():
-        observation = th.zeros((1, grid.n_cells), device=model.device)
-        observation[0, grid.start] = 1.0
-        return [float(v) for v in model.q_net(observation)[0].cpu()]
+        if hasattr(model, "quantile_net"):
+            return model.certainty_equivalents(observations)
+        return model.q_net(observations) if hasattr(model, "q_net") else None
+
+
+def start_q_values(model: Any, grid: Any) -> list[float] | None:
+    """A value critic's values (:func:`critic_values`) of the four moves at the start (None for a policy-gradient model)."""
+    import torch as th
+
+    observation = th.zeros((1, grid.n_cells), device=model.device)
+    observation[0, grid.start] = 1.0
+    q_values = critic_values(model, observation)
+    return None if q_values is None else [float(v) for v in q_values[0].cpu()]
 
 
 def train_and_measure(run: PathRun) -> dict[str, Any]:
