@@ -1,5 +1,5 @@
 SHELL := /bin/bash
-.PHONY: pytest fast install-tests postgres-tests type lint format doc doc-screenshots sb3-tests ci
+.PHONY: pytest fast install-tests postgres-tests type lint format doc doc-screenshots sb3-tests contrib-tests ci
 
 pytest:
 	python -m pytest
@@ -36,6 +36,10 @@ doc-screenshots:
 # opt-in, slow (12 min; pip install ale-py): every SB3 test file with RSReinforce, RSPPO, RSDQN, RSSAC and RSTD3 in their parents' places
 sb3-tests:
 	python tests/sb3_suite.py --json docs/results/sb3_suite.json
+
+# opt-in, slow: every sb3-contrib test file with RSQRDQN and RSTQC in QR-DQN's and TQC's places
+contrib-tests:
+	python tests/sb3_suite.py --algos rsqrdqn rstqc --json docs/results/sb3_contrib_suite.json
 
 ci:
 	bash .ci/run

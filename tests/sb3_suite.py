@@ -1,6 +1,7 @@
 """
 SB3's own tests, with our algorithms in their SB3 parents' places: RSReinforce in A2C's, RSPPO in PPO's, RSDQN in
-DQN's, RSSAC in SAC's, RSTD3 in TD3's, RSDDPG in DDPG's, at two betas each. Every test file of SB3's sdist by
+DQN's, RSSAC in SAC's, RSTD3 in TD3's, RSDDPG in DDPG's, at two betas each; and sb3-contrib's, with RSQRDQN in
+QR-DQN's place and RSTQC in TQC's (``--algos rsqrdqn rstqc``: ``make contrib-tests``). Every test file of SB3's sdist by
 default: the plugin keeps the tests that build the parent, so a file that never builds it runs nothing. Opt-in and
 slow (about 12 minutes), outside the test suite: ``make sb3-tests``.
 
@@ -80,6 +81,8 @@ EXPECTED: dict[str, dict[str, str | None]] = {
     "rssac": {NOT_AN_IMAGE: None},
     "rstd3": {NOT_AN_IMAGE: None},
     "rsddpg": {},  # SB3's test_cnn.py builds TD3, not DDPG
+    "rsqrdqn": {NOT_AN_IMAGE: None},  # sb3-contrib's test_cnn.py: the same test as SB3's
+    "rstqc": {NOT_AN_IMAGE: None},
 }
 """Per algorithm, the tests that fail by design, each with its reason, and at which betas (None: every beta). A pattern
 with brackets excuses the parametrized cases it matches (fnmatch on ``file::name[ids]``); one without, every case of
@@ -103,7 +106,10 @@ def expected_at(algo: str, beta: float) -> list[str]:
     return [pattern for pattern, betas in EXPECTED[algo].items() if betas is None or (betas == NONZERO and beta != 0)]
 
 
-PARENTS = {"rsreinforce": "A2C", "rsppo": "PPO", "rsdqn": "DQN", "rssac": "SAC", "rstd3": "TD3", "rsddpg": "DDPG"}
+PARENTS = {
+    "rsreinforce": "A2C", "rsppo": "PPO", "rsdqn": "DQN", "rssac": "SAC", "rstd3": "TD3", "rsddpg": "DDPG",
+    "rsqrdqn": "QRDQN", "rstqc": "TQC",
+}  # fmt: skip
 MEMBERS = {
     "rsreinforce": "RSReinforce",
     "rsppo": "RSPPO",
@@ -111,7 +117,18 @@ MEMBERS = {
     "rssac": "RSSAC",
     "rstd3": "RSTD3",
     "rsddpg": "RSDDPG",
+    "rsqrdqn": "RSQRDQN",
+    "rstqc": "RSTQC",
 }
+DISTRIBUTIONS = {"rsqrdqn": "sb3-contrib", "rstqc": "sb3-contrib"}
+"""Whose suite holds each parent's tests: ``stable-baselines3``'s, but for these."""
+SUITE_NAMES = {"stable-baselines3": "SB3", "sb3-contrib": "sb3-contrib"}
+COMMANDS = {"stable-baselines3": "make sb3-tests", "sb3-contrib": "make contrib-tests"}
+
+
+def distribution(algo: str) -> str:
+    """:return: the distribution whose test suite builds ``algo``'s parent"""
+    return DISTRIBUTIONS.get(algo, "stable-baselines3")
 
 
 def counts_sentence(algo: str, rows: list[dict], version: str) -> str:
@@ -128,22 +145,26 @@ def counts_sentence(algo: str, rows: list[dict], version: str) -> str:
         tests = f"of the {built} tests that build {parent}" if index == 0 else f"of {built}"
         beta = f"`beta = {row['beta']:g}`" if index == 0 else f"{row['beta']:g}"
         parts.append(f"{row.get('passed', 0)} {tests} at {beta} ({row.get('skipped', 0)} skipped)")
+    suite = distribution(algo)
     return (
-        f"In {parent}'s place in every test file of SB3 {version}'s suite (`make sb3-tests`), {MEMBERS[algo]} passes "
-        + " and ".join(parts)
-        + "."
+        f"In {parent}'s place in every test file of {SUITE_NAMES[suite]} {version}'s suite (`{COMMANDS[suite]}`), "
+        f"{MEMBERS[algo]} passes " + " and ".join(parts) + "."
     )
 
 
-def sb3_tests(folder: Path) -> Path:
-    """SB3's tests folder from the sdist of the installed version, downloaded into ``folder``; :return: the folder"""
-    version = metadata.version("stable-baselines3")
+def sb3_tests(folder: Path, suite: str = "stable-baselines3") -> Path:
+    """
+    The tests folder of ``suite`` (``stable-baselines3`` or ``sb3-contrib``) from the sdist of the installed version,
+    downloaded into ``folder``; :return: the folder
+    """
+    version = metadata.version(suite)
     command = [sys.executable, "-m", "pip", "download", "-q", "--no-deps", "--no-binary", ":all:", "-d", str(folder)]
-    subprocess.run([*command, f"stable-baselines3=={version}"], check=True)
-    [sdist] = folder.glob("stable_baselines3-*.tar.gz")
+    subprocess.run([*command, f"{suite}=={version}"], check=True)
+    stem = suite.replace("-", "_")
+    [sdist] = folder.glob(f"{stem}-*.tar.gz")
     with tarfile.open(sdist) as archive:
         archive.extractall(folder, filter="data")
-    return folder / f"stable_baselines3-{version}" / "tests"
+    return folder / f"{stem}-{version}" / "tests"
 
 
 def run(tests: Path, files: list[str], algo: str, beta: float) -> dict:
@@ -171,7 +192,7 @@ NEEDED_BY = {"ale_py": "test_utils.py"}
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algos", nargs="+", choices=sorted(EXPECTED), default=sorted(EXPECTED))
+    parser.add_argument("--algos", nargs="+", choices=sorted(EXPECTED), default=sorted(set(EXPECTED) - set(DISTRIBUTIONS)))
     parser.add_argument("--betas", nargs="+", type=float, default=[-0.01, 0.0])
     parser.add_argument("--files", nargs="+", default=None, help="SB3's test files to run (default: every one)")
     parser.add_argument(
@@ -186,9 +207,13 @@ def main() -> None:
     missing = [package for module, package in needed.items() if importlib.util.find_spec(module) is None]
     if missing:
         sys.exit(f"tests/sb3_suite.py: error: SB3's tests import what is not installed: pip install {' '.join(missing)}")
+    suites = {distribution(algo) for algo in args.algos}
+    if len(suites) > 1:
+        sys.exit("tests/sb3_suite.py: error: --algos mixes SB3's members and sb3-contrib's (rsqrdqn, rstqc): run each apart")
+    [suite] = suites
     results = []
     with tempfile.TemporaryDirectory(prefix="sb3-tests-") as folder:
-        tests = sb3_tests(Path(folder))
+        tests = sb3_tests(Path(folder), suite)
         files = args.files or sorted(path.name for path in tests.glob("test_*.py"))
         for algo in args.algos:
             for beta in args.betas:
@@ -211,12 +236,9 @@ def main() -> None:
         ]
     if args.files is None:  # the whole suite: the sentence of each member's page
         for algo in args.algos:
-            print(
-                "\n"
-                + counts_sentence(algo, [row for row in results if row["algo"] == algo], metadata.version("stable-baselines3"))
-            )
+            print("\n" + counts_sentence(algo, [row for row in results if row["algo"] == algo], metadata.version(suite)))
     if args.json:  # the docs' counts are read from this file (tests/test_docs.py)
-        document = {"stable_baselines3": metadata.version("stable-baselines3"), "files": files, "results": results}
+        document = {suite.replace("-", "_"): metadata.version(suite), "files": files, "results": results}
         args.json.write_text(json.dumps(document, indent=2) + "\n")
     problems = []
     if unexpected:

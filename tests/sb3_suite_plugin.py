@@ -2,7 +2,7 @@
 A pytest plugin for ``tests/sb3_suite.py``: SB3's own tests, with one of our algorithms in its SB3 parent's place.
 
 ``SB3_SUITE_ALGO`` names ours (``rsreinforce``, in A2C's place; ``rsppo``, in PPO's; ``rsdqn``, in DQN's; ``rssac``, in SAC's;
-``rstd3``, in TD3's; ``rsddpg``, in DDPG's),
+``rstd3``, in TD3's; ``rsddpg``, in DDPG's; in sb3-contrib's tests, ``rsqrdqn`` in QRDQN's and ``rstqc`` in TQC's),
 ``SB3_SUITE_BETA`` its beta.
 Loaded with ``-p`` before SB3's test modules import ``stable_baselines3``'s names, it rebinds the parent's name there,
 so every ``A2C(...)`` or ``PPO(...)`` of the tests builds ours; then only the tests that use that name are kept.
@@ -78,6 +78,36 @@ class RSDDPGInDDPGsPlace(RSDDPG):
         super().__init__(*args, **{"beta": BETA, **kwargs})
 
 
+def contrib_places() -> dict[str, tuple[str, type]]:
+    """RSQRDQN and RSTQC in their sb3-contrib parents' places (the contrib extra), built only when asked for."""
+    from sb3_contrib import QRDQN
+
+    from sb3_rsreinforce.rsqrdqn import RSQRDQN
+    from sb3_rsreinforce.rstqc import RSTQC
+
+    class RSQRDQNInQRDQNsPlace(RSQRDQN):
+        """
+        RSQRDQN called as QRDQN is, with ``SB3_SUITE_BETA`` for its beta: QRDQN's arguments bound to its signature
+        with QRDQN's defaults filled in (RSQRDQN's learning rate, target update interval and exploration fraction
+        default to values of its own).
+        """
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            bound = inspect.signature(QRDQN.__init__).bind(self, *args, **kwargs)
+            bound.apply_defaults()
+            arguments = bound.arguments
+            arguments.pop("self")
+            super().__init__(**{"beta": BETA, **arguments})
+
+    class RSTQCInTQCsPlace(RSTQC):
+        """RSTQC with ``SB3_SUITE_BETA`` for its beta: TQC's arguments mean the same for it."""
+
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **{"beta": BETA, **kwargs})
+
+    return {"rsqrdqn": ("QRDQN", RSQRDQNInQRDQNsPlace), "rstqc": ("TQC", RSTQCInTQCsPlace)}
+
+
 PLACES = {
     "rsreinforce": ("A2C", RSReinforceInA2CsPlace),
     "rsppo": ("PPO", RSPPOInPPOsPlace),
@@ -86,8 +116,15 @@ PLACES = {
     "rstd3": ("TD3", RSTD3InTD3sPlace),
     "rsddpg": ("DDPG", RSDDPGInDDPGsPlace),
 }
-PARENT, OURS = PLACES[os.environ.get("SB3_SUITE_ALGO", "rsreinforce")]
-setattr(stable_baselines3, PARENT, OURS)
+ALGO = os.environ.get("SB3_SUITE_ALGO", "rsreinforce")
+if ALGO in PLACES:
+    PARENT, OURS = PLACES[ALGO]
+    setattr(stable_baselines3, PARENT, OURS)
+else:  # sb3-contrib's tests import its algorithms from sb3_contrib
+    import sb3_contrib
+
+    PARENT, OURS = contrib_places()[ALGO]
+    setattr(sb3_contrib, PARENT, OURS)
 
 
 def uses_ours(item: pytest.Item) -> bool:

@@ -192,7 +192,7 @@ def test_help_is_plain_text_and_algo_defaults_to_trains(capsys):
     assert parse_args(["--env", "CartPole-v1"]).algo == "rsreinforce"  # train's default --algo
 
 
-@pytest.mark.parametrize("member", ["RSQRDQN", "RSTQC"])
+@pytest.mark.parametrize("member", ["RSQRDQN", pytest.param("RSTQC", marks=pytest.mark.slow)])
 def test_a_quantile_critics_pilot_measures_the_quantiles_spread(member):
     import sb3_rsreinforce
     from sb3_rsreinforce.choose_beta import choose_beta, pilot_samples

@@ -56,12 +56,14 @@ def test_pages_speak_to_users_no_issue_numbers_and_no_code_block_twice(page):
 
 SB3_SUITE = ROOT / "docs" / "results" / "sb3_suite.json"
 """The whole SB3 suite's counts, as ``make sb3-tests`` wrote them."""
+CONTRIB_SUITE = ROOT / "docs" / "results" / "sb3_contrib_suite.json"
+"""The whole sb3-contrib suite's counts (RSQRDQN and RSTQC), as ``make contrib-tests`` wrote them."""
 
 
-def sb3_suite() -> dict:
+def sb3_suite(path: Path = SB3_SUITE) -> dict:
     import json
 
-    return json.loads(SB3_SUITE.read_text())
+    return json.loads(path.read_text())
 
 
 def harness():
@@ -73,20 +75,23 @@ def harness():
     return module
 
 
-@pytest.mark.parametrize("algo", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg"])
+@pytest.mark.parametrize("algo", ["rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg", "rsqrdqn", "rstqc"])
 def test_each_members_page_gives_the_sb3_suites_counts_as_the_harness_wrote_them(algo):
-    suite, document = harness(), sb3_suite()
+    suite = harness()
+    contrib = suite.distribution(algo) == "sb3-contrib"
+    document = sb3_suite(CONTRIB_SUITE if contrib else SB3_SUITE)
     rows = [row for row in document["results"] if row["algo"] == algo]
     assert sorted(row["beta"] for row in rows) == [-0.01, 0.0]
     page = " ".join((ROOT / "docs" / "modules" / f"{algo}.md").read_text().split())
-    sentence = suite.counts_sentence(algo, rows, document["stable_baselines3"])
+    sentence = suite.counts_sentence(algo, rows, document["sb3_contrib" if contrib else "stable_baselines3"])
     assert sentence in page, f"docs/modules/{algo}.md should say: {sentence}"
 
 
-def test_the_recorded_sb3_suite_failed_only_where_expected_and_everywhere_expected():
+@pytest.mark.parametrize(("path", "least_files"), [(SB3_SUITE, 20), (CONTRIB_SUITE, 10)], ids=["sb3", "contrib"])
+def test_the_recorded_sb3_suite_failed_only_where_expected_and_everywhere_expected(path, least_files):
     # the record and the harness's list of expected failures agree: none unexcused, none excused that passed
-    suite, document = harness(), sb3_suite()
-    assert sorted(document["files"]) == document["files"] and len(document["files"]) > 20  # every file: the whole suite
+    suite, document = harness(), sb3_suite(path)
+    assert sorted(document["files"]) == document["files"] and len(document["files"]) >= least_files  # the whole suite
     for row in document["results"]:
         patterns = suite.expected_at(row["algo"], row["beta"])
         assert all(any(suite.excused(test, pattern) for pattern in patterns) for test in row["failed_tests"]), row["algo"]

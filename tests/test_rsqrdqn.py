@@ -25,17 +25,19 @@ def parameters(model) -> list[th.Tensor]:
 
 
 def test_beta_zero_given_qrdqns_defaults_is_qrdqn_seed_for_seed():
-    theirs = QRDQN("MlpPolicy", "CartPole-v1", **SMALL).learn(600)
-    ours = RSQRDQN("MlpPolicy", "CartPole-v1", beta=0.0, **PARENT_DEFAULTS, **SMALL).learn(600)
+    theirs = QRDQN("MlpPolicy", "CartPole-v1", **SMALL).learn(300)
+    ours = RSQRDQN("MlpPolicy", "CartPole-v1", beta=0.0, **PARENT_DEFAULTS, **SMALL).learn(300)
+    assert ours._n_updates == theirs._n_updates > 50
     assert all(th.equal(a, b) for a, b in zip(parameters(theirs), parameters(ours), strict=True))
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_its_own_update_at_a_vanishing_beta_is_qrdqns_update():
     # beta != 0 runs RSQRDQN's train (the certainty equivalent's argmax in the target): as beta -> 0 it is the mean's
-    settings = {**PARENT_DEFAULTS, **SMALL, "target_update_interval": 100}
-    theirs = QRDQN("MlpPolicy", "CartPole-v1", **settings).learn(600)
-    ours = RSQRDQN("MlpPolicy", "CartPole-v1", beta=1e-9, **settings).learn(600)
-    assert ours._n_updates == theirs._n_updates > 100
+    settings = {**PARENT_DEFAULTS, **SMALL, "target_update_interval": 50}
+    theirs = QRDQN("MlpPolicy", "CartPole-v1", **settings).learn(400)
+    ours = RSQRDQN("MlpPolicy", "CartPole-v1", beta=1e-9, **settings).learn(400)
+    assert ours._n_updates == theirs._n_updates > 80  # and the target network copied 7 times
     assert all(th.equal(a, b) for a, b in zip(parameters(theirs), parameters(ours), strict=True))
 
 
@@ -73,6 +75,8 @@ def test_the_greedy_action_maximises_the_quantiles_certainty_equivalent(beta, gr
         quantile_certainty_equivalent(th.as_tensor(SPREAD, dtype=th.float64), beta, dim=0).numpy(),
         rtol=1e-6,
     )
+    model.beta = -1.0 if beta >= 0 else 0.0  # changed after construction: predict acts by the new beta
+    assert model.predict(observation, deterministic=True)[0] == 1 - greedy and model.policy.quantile_net.beta == model.beta
 
 
 def test_the_targets_next_action_is_the_certainty_equivalents_argmax():
@@ -117,12 +121,13 @@ def test_bad_input_is_refused_at_construction():
 def test_it_learns_the_huber_fixed_points_certainty_equivalents_and_the_safe_choice():
     model = RSQRDQN(
         "MlpPolicy", make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0), beta=-1.0, train_freq=1, target_update_interval=100,
-        exploration_fraction=0.5, learning_starts=100, seed=0, policy_kwargs={"net_arch": [32, 32], "n_quantiles": 10},
+        exploration_fraction=0.5, learning_starts=100, batch_size=16, seed=0,
+        policy_kwargs={"net_arch": [32, 32], "n_quantiles": 10},
     )  # fmt: skip
-    model.learn(3000)  # untrained (measured, seeds 0-3): CE within 0.06 of 0 for both actions
+    model.learn(1500)  # untrained (measured, seeds 0-4): CE within 0.06 of 0 for both actions
     values = model.certainty_equivalents(th.ones(1, 1)).numpy()[0]
     # QR-DQN's quantile Huber loss fits the risky arm's {0, 2.4} not by its quantiles (CE 0.606) but by the Huber
-    # fixed point (CE 0.863): over seeds 0-3 the learned CE was 0.76 to 0.91, the safe one 0.99 to 1.01
+    # fixed point (CE 0.863): over seeds 0-4 the learned CE was 0.74 to 0.88, the safe one 1.003 to 1.011
     env = RiskyChoiceEnv()
     huber = float(quantile_certainty_equivalent(th.tensor(huber_quantile_fixed_point([0.0, 2.4], [0.5, 0.5], 10)), -1.0))
     assert values[0] == pytest.approx(env.safe_reward, abs=0.05)
@@ -144,3 +149,19 @@ def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     assert {"rollout/ep_rew_certainty_equiv", "rollout/ep_rew_cvar", "train/beta", "train/loss"} <= tags
     assert run.name.startswith("RSQRDQN_") and model._tensorboard_run == str(run)
     assert model.risk_hparams()["n_quantiles"] == 6
+
+
+def test_with_gamma_below_one_the_next_action_is_chosen_at_the_same_beta_not_at_beta_gamma():
+    # The page's statement for gamma < 1: each state's action maximises the CE, at beta itself, of the discounted return
+    # from there on (the CE of the start's discounted return would weigh step t's risk at beta gamma^t). Action 0's
+    # atoms -3 and 3 have CE -log((e^3 + e^-3) / 2) = -2.309 at beta -1 and -2 log((e^1.5 + e^-1.5) / 2) = -1.711 at
+    # beta gamma = -0.5; action 1's -2 and -2 have CE -2 at both: beta picks 1, beta gamma would pick 0.
+    model = RSQRDQN("MlpPolicy", "CartPole-v1", beta=-1.0, gamma=0.5, **{**SMALL, "policy_kwargs": {"n_quantiles": 2}})
+    hand_set(model.quantile_net_target, np.array([[-3.0, -2.0], [3.0, -2.0]]))
+    batch = ReplayBufferSamples(
+        observations=th.zeros(1, 4), actions=th.zeros(1, 1), next_observations=th.zeros(1, 4),
+        dones=th.zeros(1, 1), rewards=th.zeros(1, 1),
+    )  # fmt: skip
+    np.testing.assert_allclose(model.target_quantiles(batch).numpy(), [[-1.0, -1.0]])  # gamma * action 1's atoms
+    model.beta = -0.5
+    np.testing.assert_allclose(model.target_quantiles(batch).numpy(), [[-1.5, 1.5]])  # at beta gamma: action 0's

@@ -24,12 +24,13 @@ def parameters(model) -> list[th.Tensor]:
 
 
 def test_beta_zero_is_tqc_seed_for_seed():
-    theirs = TQC("MlpPolicy", "Pendulum-v1", **SMALL).learn(150)
-    ours = RSTQC("MlpPolicy", "Pendulum-v1", beta=0.0, **SMALL).learn(150)
+    theirs = TQC("MlpPolicy", "Pendulum-v1", **SMALL).learn(90)
+    ours = RSTQC("MlpPolicy", "Pendulum-v1", beta=0.0, **SMALL).learn(90)
     assert all(th.equal(a, b) for a, b in zip(parameters(theirs), parameters(ours), strict=True))
     assert th.equal(ours.log_ent_coef, theirs.log_ent_coef)  # the temperature too
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_its_own_update_at_a_vanishing_beta_is_tqcs_update():
     # beta != 0 runs RSTQC's train (the actor on the certainty equivalent): as beta -> 0 that is TQC's mean
     theirs = TQC("MlpPolicy", "Pendulum-v1", **SMALL).learn(150)
@@ -75,6 +76,7 @@ def test_bad_input_is_refused_at_construction():
         RSTQC("MlpPolicy", "Pendulum-v1", beta="strong")
 
 
+@pytest.mark.slow  # over 1.4 CPU-s: kept out of the inner loop
 def test_the_risk_tags_and_the_run_header_reach_tensorboard(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

@@ -19,13 +19,14 @@ def test_each_task_gets_the_members_its_action_space_allows_with_one_budget_each
     args = cli.build_parser(STUDIES).parse_args(["known-optima", "--seeds", "1"])
     runs = known_optima.runs(args)
     members = {task: {run.member for run in runs if run.task == task} for task in known_optima.TASKS}
-    assert members["layout35"] == members["risky_choice"] == {"rsreinforce", "rsppo", "rsdqn"}
-    assert members["linear_quadratic"] == members["gaussian_choice"] == {"rsreinforce", "rsppo", "rssac", "rstd3", "rsddpg"}
+    assert members["layout35"] == members["risky_choice"] == {"rsreinforce", "rsppo", "rsdqn", "rsqrdqn"}
+    continuous = {"rsreinforce", "rsppo", "rssac", "rstd3", "rsddpg", "rstqc"}
+    assert members["linear_quadratic"] == members["gaussian_choice"] == continuous
     assert members["execution"] == members["execution6"] == set(known_optima.MEMBERS)
     for member in known_optima.MEMBERS:
         assert {run.timesteps for run in runs if run.member == member} == {known_optima.BUDGETS[member]}
-    assert len(runs) == 85 and len({run.name for run in runs}) == 85
-    assert known_optima.FULL_RUNS == 85 * known_optima.SEEDS and args.seeds == 1
+    assert len(runs) == 110 and len({run.name for run in runs}) == 110
+    assert known_optima.FULL_RUNS == 110 * known_optima.SEEDS and args.seeds == 1
     assert {run.label for run in runs if run.task == "layout36"} == {"above", "below"}
 
 

@@ -41,6 +41,7 @@ COMMITTED = [
     (risky_path, "risk/risky_path", ("summary.md", "summary.json")),
     (risky_path, "rsppo/risky_path", ("summary.md", "summary.json")),
     (risky_path, "rsdqn/risky_path", ("summary.md", "summary.json")),
+    (risky_path, "rsqrdqn/risky_path", ("summary.md", "summary.json")),
     (robustness, "risk/robustness", ("summary.md", "summary.json")),
     (robustness, "rsppo/robustness", ("summary.md", "summary.json")),
     (defaults, "defaults", ("summary.md",)),

@@ -171,6 +171,23 @@ class RSQRDQN(CheckedInputs, RiskLogging, QRDQN):
         self.policy_kwargs = {**self.policy_kwargs, "beta": self.beta}
         super()._setup_model()
 
+    def _sync_beta(self) -> None:
+        """Give the policy's quantile networks the algorithm's ``beta`` (where it was changed after construction)."""
+        if self.policy.beta != self.beta:
+            self.policy.beta = self.quantile_net.beta = self.quantile_net_target.beta = self.beta
+            self.policy_kwargs = {**self.policy_kwargs, "beta": self.beta}
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """QR-DQN's ``predict`` (epsilon-greedy unless ``deterministic``), greedy by the certainty equivalent."""
+        self._sync_beta()
+        return super().predict(observation, state, episode_start, deterministic)
+
     @th.no_grad()
     def target_quantiles(self, replay_data: ReplayBufferSamples) -> th.Tensor:
         """
@@ -196,6 +213,7 @@ class RSQRDQN(CheckedInputs, RiskLogging, QRDQN):
         :param gradient_steps: how many gradient steps
         :param batch_size: the minibatch size
         """
+        self._sync_beta()
         if self.beta == 0:
             super().train(gradient_steps, batch_size)
             return
@@ -226,6 +244,7 @@ class RSQRDQN(CheckedInputs, RiskLogging, QRDQN):
         :return: the certainty equivalent at ``beta`` of each action's quantiles, ``(batch, n_actions)``: RSQRDQN's
             estimate of ``Q(s, a)``
         """
+        self._sync_beta()
         with th.no_grad():
             return self.quantile_net.certainty_equivalents(observations)
 

@@ -11,7 +11,8 @@ budget per member for every task (:data:`BUDGETS`). The trained policy is then r
   (:mod:`~sb3_rsreinforce.envs.grid_dp`). Discrete.
 - ``execution`` and ``execution6``: Almgren-Chriss's liquidation at beta -0.5, -1.5 and -4, with
   ``OptimalExecution-v0``'s parameters and with another set (6 periods, sigma 1.5, eta 5e-6, g 1e-7): the closed
-  form. RSDQN on the ``Discrete(21)`` variant (its best schedule on the grid is a little worse than the closed form).
+  form. RSDQN and RSQRDQN on the ``Discrete(21)`` variant (its best schedule on the grid is a little worse than the
+  closed form).
 - ``gaussian_choice``: ``GaussianChoiceEnv`` (5 steps, noise 2) at beta -1 and -2, optimum 0 and -0.5. Continuous.
 - ``risky_choice``: ``RiskyChoiceEnv`` at beta -0.5 and -1, where the sure arm is optimal and the mean prefers the
   gamble. Discrete.
@@ -46,14 +47,19 @@ HELP = "known optima: every member with its defaults on every task of known opti
 OUT = "runs/known_optima"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
-MEMBERS = ("rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg")
+MEMBERS = ("rsreinforce", "rsppo", "rsdqn", "rssac", "rstd3", "rsddpg", "rsqrdqn", "rstqc")
 NAMES = {
     "rsreinforce": "RSReinforce", "rsppo": "RSPPO", "rsdqn": "RSDQN", "rssac": "RSSAC", "rstd3": "RSTD3",
-    "rsddpg": "RSDDPG",
+    "rsddpg": "RSDDPG", "rsqrdqn": "RSQRDQN", "rstqc": "RSTQC",
 }  # fmt: skip
-DISCRETE = ("rsreinforce", "rsppo", "rsdqn")
-CONTINUOUS = ("rsreinforce", "rsppo", "rssac", "rstd3", "rsddpg")
-BUDGETS = {"rsreinforce": 30_000, "rsppo": 30_000, "rsdqn": 30_000, "rssac": 10_000, "rstd3": 10_000, "rsddpg": 10_000}
+DISCRETE = ("rsreinforce", "rsppo", "rsdqn", "rsqrdqn")
+CONTINUOUS = ("rsreinforce", "rsppo", "rssac", "rstd3", "rsddpg", "rstqc")
+DISCRETE_EXECUTION = ("rsdqn", "rsqrdqn")
+"""The value-based members, on the Discrete(21) variant of the execution tasks."""
+BUDGETS = {
+    "rsreinforce": 30_000, "rsppo": 30_000, "rsdqn": 30_000, "rssac": 10_000, "rstd3": 10_000, "rsddpg": 10_000,
+    "rsqrdqn": 30_000, "rstqc": 10_000,
+}  # fmt: skip
 """Training steps per run, the same for every task of a member."""
 LAYOUTS = (35, 36, 38)
 """``kept_layouts``' 21st to 23rd: the risky-layouts study ran its first 20."""
@@ -74,8 +80,8 @@ TASKS = tuple(TASK_BETAS)
 SHARE_CAP = 10.0
 """Regret shares above it (and -inf certainty equivalents) are recorded as it: the IQM stays finite."""
 SEEDS = 5
-FULL_RUNS = 425
-"""The default sweep's runs, 85 a seed (every member, task and beta) at :data:`SEEDS` seeds: with fewer records the
+FULL_RUNS = 550
+"""The default sweep's runs, 110 a seed (every member, task and beta) at :data:`SEEDS` seeds: with fewer records the
 summary says it is partial."""
 
 
@@ -84,7 +90,7 @@ def task_members(task: str) -> tuple[str, ...]:
     if task.startswith("layout") or task == "risky_choice":
         return DISCRETE
     if task.startswith("execution"):
-        return MEMBERS  # RSDQN on the Discrete(21) variant
+        return MEMBERS  # RSDQN and RSQRDQN on the Discrete(21) variant
     return CONTINUOUS
 
 
@@ -144,7 +150,7 @@ def make_env(run: OptimumRun) -> Any:
 
         return grid(int(run.task.removeprefix("layout")))
     if run.task.startswith("execution"):
-        kind = DiscreteOptimalExecutionEnv if run.member == "rsdqn" else OptimalExecutionEnv
+        kind = DiscreteOptimalExecutionEnv if run.member in DISCRETE_EXECUTION else OptimalExecutionEnv
         return kind(**EXECUTION_SETS[run.task])
     environment: gym.Env = {
         "gaussian_choice": GaussianChoiceEnv,
@@ -383,7 +389,8 @@ def plot(summary: dict[str, Any], path: Path) -> None:
     cells = [key for key in summary if summary[key]["shares"]]
     columns = sorted({(summary[k]["task"], summary[k]["label"]) for k in cells}, key=lambda c: (TASKS.index(c[0]), c[1]))
     figure, axis = plt.subplots(figsize=(max(8.0, 0.55 * len(columns) + 3), 4.8), layout="constrained")
-    colors = dict(zip(MEMBERS, ("tab:blue", "tab:orange", "tab:purple", "tab:green", "tab:red", "tab:brown"), strict=True))
+    palette = ("tab:blue", "tab:orange", "tab:purple", "tab:green", "tab:red", "tab:brown", "tab:pink", "tab:olive")
+    colors = dict(zip(MEMBERS, palette, strict=True))
     offsets = dict(zip(MEMBERS, np.linspace(-0.3, 0.3, len(MEMBERS)), strict=True))
     for key in cells:
         group = summary[key]

@@ -19,7 +19,8 @@ Arms: RSReinforce with each of its weight options, ``raw`` (the paper's ``beta *
 ``minibatch_rescaling=True``, PPO's per-minibatch rescalings); ``rsdqn`` (:class:`~sb3_rsreinforce.RSDQN` with ``gamma = 1``,
 DQN's defaults but a learning rate of 1e-3, a target update every 500 steps and exploration over the first 30% of the
 run, for 60k steps where DQN's are for Atari's 1e7; its trained policy is the epsilon-greedy one that ``predict``
-samples, epsilon 0.05).
+samples, epsilon 0.05); ``rsqrdqn`` (:class:`~sb3_rsreinforce.RSQRDQN` with ``gamma = 1`` and its defaults, which are
+those three; its epsilon-greedy policy's epsilon is QR-DQN's 0.01).
 """
 
 import argparse
