@@ -11,21 +11,23 @@ from collections.abc import Iterator
 from contextlib import contextmanager, redirect_stdout
 from typing import Any
 
+from sb3_rsreinforce.common.extras import is_installed
 from sb3_rsreinforce.rsddpg import RSDDPG
 from sb3_rsreinforce.rsdqn import RSDQN
 from sb3_rsreinforce.rsppo import RSPPO
-from sb3_rsreinforce.rsqrdqn import RSQRDQN  # sb3-contrib comes with rl_zoo3 (the zoo extra)
 from sb3_rsreinforce.rsreinforce import RSReinforce
 from sb3_rsreinforce.rssac import RSSAC
 from sb3_rsreinforce.rstd3 import RSTD3
-from sb3_rsreinforce.rstqc import RSTQC
 from sb3_rsreinforce.zoo.hyperparams import ALGO, converters, samplers
 
-ALGOS = {
-    ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG, "rsqrdqn": RSQRDQN,
-    "rstqc": RSTQC,
-}  # fmt: skip
-"""Our entries in rl_zoo3's ``ALGOS``: the ``--algo`` names."""
+ALGOS: dict[str, type] = {ALGO: RSReinforce, "rsppo": RSPPO, "rsdqn": RSDQN, "rssac": RSSAC, "rstd3": RSTD3, "rsddpg": RSDDPG}
+"""Our entries in rl_zoo3's ``ALGOS``: the ``--algo`` names (RSQRDQN's and RSTQC's where sb3-contrib is installed, as
+rl_zoo3, the zoo extra, installs it: without the extra the CLI names it in one line)."""
+if is_installed("sb3_contrib"):
+    from sb3_rsreinforce.rsqrdqn import RSQRDQN
+    from sb3_rsreinforce.rstqc import RSTQC
+
+    ALGOS |= {"rsqrdqn": RSQRDQN, "rstqc": RSTQC}
 
 
 def register() -> None:
