@@ -42,6 +42,18 @@ class RSPPOInPPOsPlace(RSPPO):
         super().__init__(*args, **{"beta": BETA, **kwargs})
 
 
+def as_the_parent_is_called(parent: type, self: Any, args: tuple[Any, ...], kwargs: dict[str, Any]) -> dict[str, Any]:
+    """
+    The arguments of a call to ``parent``, positional or not, bound to its signature with its defaults filled in,
+    and ``SB3_SUITE_BETA`` for beta: for a member whose defaults differ from its parent's (RSDQN, RSQRDQN).
+    """
+    bound = inspect.signature(parent.__init__).bind(self, *args, **kwargs)
+    bound.apply_defaults()
+    arguments = bound.arguments
+    arguments.pop("self")
+    return {"beta": BETA, **arguments}
+
+
 class RSDQNInDQNsPlace(RSDQN):
     """
     RSDQN called as DQN is, with ``SB3_SUITE_BETA`` for its beta: DQN's arguments, positional or not, bound to DQN's
@@ -50,11 +62,7 @@ class RSDQNInDQNsPlace(RSDQN):
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        bound = inspect.signature(DQN.__init__).bind(self, *args, **kwargs)
-        bound.apply_defaults()
-        arguments = bound.arguments
-        arguments.pop("self")
-        super().__init__(**{"beta": BETA, **arguments})
+        super().__init__(**as_the_parent_is_called(DQN, self, args, kwargs))
 
 
 class RSSACInSACsPlace(RSSAC):
@@ -93,11 +101,7 @@ def contrib_places() -> dict[str, tuple[str, type]]:
         """
 
         def __init__(self, *args: Any, **kwargs: Any) -> None:
-            bound = inspect.signature(QRDQN.__init__).bind(self, *args, **kwargs)
-            bound.apply_defaults()
-            arguments = bound.arguments
-            arguments.pop("self")
-            super().__init__(**{"beta": BETA, **arguments})
+            super().__init__(**as_the_parent_is_called(QRDQN, self, args, kwargs))
 
     class RSTQCInTQCsPlace(RSTQC):
         """RSTQC with ``SB3_SUITE_BETA`` for its beta: TQC's arguments mean the same for it."""
