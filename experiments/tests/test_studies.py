@@ -23,6 +23,7 @@ from rsreinforce_experiments.studies import (
     execution,
     execution_options,
     gaussian_choice,
+    gradient_flow,
     highway,
     known_optima,
     paper,
@@ -60,6 +61,7 @@ COMMITTED = [
     (critic_divergence, "rsdqn/critic_divergence", ("summary.md", "summary.json")),
     (highway, "risk/highway", ("summary.md", "summary.json")),
     (known_optima, "risk/known_optima", ("summary.md", "summary.json")),  # partial
+    (gradient_flow, "risk/gradient_flow", ("summary.md", "summary.json")),
 ]
 
 
@@ -75,6 +77,7 @@ FIGURES = {
     critic_divergence: ("plot",),
     highway: ("plot_density_sweep",),
     known_optima: ("plot",),
+    gradient_flow: ("plot",),
 }
 """Each study's figure functions, left out of the byte-for-byte test."""
 
@@ -164,15 +167,17 @@ def test_every_study_is_a_command_of_the_one_cli_with_the_runners_options():
     assert set(STUDIES) == {
         "reproduce", "one-episode", "risky-path", "robustness", "defaults", "learning", "zoo-check",
         "gaussian-choice", "lunar-wind", "beta-choice", "execution", "execution-options", "risky-layouts",
-        "critic-divergence", "highway", "known-optima",
+        "critic-divergence", "highway", "known-optima", "gradient-flow",
     }  # fmt: skip
     # risky-layouts' default finds its 20 kept layouts by a DP switch search on each candidate (3 CPU-s): one here
     own = {"risky-layouts": ["--layouts", "1"]}
+    deterministic = {"gradient-flow": ["--layouts", "35"]}  # exact gradients: no seed to choose
     for name, (study, _, line) in STUDIES.items():
-        args = parser.parse_args([name, "--workers", "1", "--seeds", "2", "--first-seed", "4", *own.get(name, [])])
+        seeds = deterministic.get(name, ["--seeds", "2", "--first-seed", "4"])
+        args = parser.parse_args([name, "--workers", "1", *seeds, *own.get(name, [])])
         assert args.out == Path(study.OUT) or name == "one-episode"
         runs = study.runs(args)
-        assert runs and {run.seed for run in runs} == {4, 5}, name
+        assert runs and (name in deterministic or {run.seed for run in runs} == {4, 5}), name
         assert all(isinstance(run, study.RUN) for run in runs) and line
     one = parser.parse_args(["one-episode"])
     assert (one.episodes_per_update, one.adam_eps, str(one.out)) == (1, 1e-8, "runs/one_episode")

@@ -16,6 +16,7 @@ from rsreinforce_experiments.studies import (
     execution,
     execution_options,
     gaussian_choice,
+    gradient_flow,
     highway,
     known_optima,
     paper,
@@ -68,5 +69,6 @@ STUDIES: dict[str, Command] = {
     "critic-divergence": command(critic_divergence),
     "highway": command(highway),
     "known-optima": command(known_optima),
+    "gradient-flow": command(gradient_flow),
 }
 """Every study by its command name."""
