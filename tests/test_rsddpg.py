@@ -79,12 +79,12 @@ def test_rsddpg_learns_the_gaussian_choices_risk_averse_optimum():
     # at beta -2 (DDPG: the mean's, 1). DDPG at 1000 steps: 1.0 at seeds 0-2.
     env = make_vec_env(GaussianChoiceEnv, n_envs=1, seed=0, env_kwargs={"horizon": 1})
     kwargs = {**SMALL, "batch_size": 64, "seed": 0, "gamma": 0.0, "policy_kwargs": {"net_arch": [32, 32]}}
-    model = RSDDPG("MlpPolicy", env, beta=-2.0, **kwargs).learn(2500)
+    model = RSDDPG("MlpPolicy", env, beta=-2.0, **kwargs).learn(1500)
     action = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)[0].item()
     # The window, from the criterion: CE(a) = a - (1 + a)^2 here, so |a - a*| < 0.2 is a certainty equivalent within
     # 0.04 of the optimum's -0.75, 2% of the way to the risk-neutral action's -3 (a regret share of 0.018). Untrained
-    # at seed 0: -0.179, 0.321 away (CE -0.85), outside it. Seeds 0-9 at 2500 steps:
-    # -0.48, -0.58, -0.51, -0.69, -0.66, -0.28, -0.40, -0.74, -0.58, -0.44 (8 of 10 inside).
+    # at seed 0: -0.179, 0.321 away (CE -0.85), outside it. Seeds 0-9 at 1500 steps:
+    # -0.35, -0.56, -0.52, -0.67, -0.63, -0.24, -0.40, -0.71, -0.39, -0.43 (8 of 10 inside; at 2500, 8 of 10 too).
     assert abs(action - GaussianChoiceEnv(horizon=1).optimal_action(-2.0)) < 0.2
 
 

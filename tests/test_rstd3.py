@@ -44,12 +44,12 @@ def test_rstd3_learns_the_gaussian_choices_risk_averse_optimum():
     # of each action, and TD3's actor takes its argmax, -1 - 1/beta = -0.5 at beta -2 (TD3: the mean's, 1).
     env = make_vec_env(GaussianChoiceEnv, n_envs=1, seed=0, env_kwargs={"horizon": 1})
     kwargs = {**SMALL, "batch_size": 64, "seed": 0, "gamma": 0.0, "policy_kwargs": {"net_arch": [32, 32]}}
-    model = RSTD3("MlpPolicy", env, beta=-2.0, **kwargs).learn(2500)
+    model = RSTD3("MlpPolicy", env, beta=-2.0, **kwargs).learn(1500)
     action = model.predict(np.zeros((1, 1), dtype=np.float32), deterministic=True)[0].item()
     # The window, from the criterion: CE(a) = a - (1 + a)^2 here, so |a - a*| < 0.2 is a certainty equivalent within
     # 0.04 of the optimum's -0.75, 2% of the way to the risk-neutral action's -3 (a regret share of 0.018). Untrained
-    # at seed 0: -0.179, 0.321 away (CE -0.85), outside it. Seeds 0-9 at 2500 steps:
-    # -0.46, -0.58, -0.45, -0.53, -0.57, -0.26, -0.45, -0.46, -0.49, -0.35 (9 of 10 inside).
+    # at seed 0: -0.179, 0.321 away (CE -0.85), outside it. Seeds 0-9 at 1500 steps:
+    # -0.37, -0.55, -0.44, -0.47, -0.61, -0.26, -0.48, -0.49, -0.32, -0.43 (9 of 10 inside; at 2500, 9 of 10 too).
     assert abs(action - GaussianChoiceEnv(horizon=1).optimal_action(-2.0)) < 0.2
 
 
