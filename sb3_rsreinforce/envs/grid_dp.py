@@ -11,8 +11,6 @@ and also the exact value of a trained, stochastic policy.
 
 import numpy as np
 
-from scipy.special import logsumexp
-
 from sb3_rsreinforce.envs.slippery_grid import SlipperyGridEnv
 
 
@@ -23,7 +21,11 @@ def _backups(
     targets = rewards + values[None, None, :]
     if beta == 0:
         return np.sum(probabilities * targets, axis=2)
-    return logsumexp(beta * targets + log_probabilities, axis=2) / beta
+    # logsumexp over s' by the largest exponent's shift, in plain numpy: scipy's logsumexp, with its checks, was
+    # nine tenths of a solve's time (each (s, a) has an outcome of probability > 0, so every shift is finite)
+    exponents = beta * targets + log_probabilities
+    shift = exponents.max(axis=2)
+    return (shift + np.log(np.exp(exponents - shift[:, :, None]).sum(axis=2))) / beta
 
 
 def solve(env: SlipperyGridEnv, beta: float, tol: float = 1e-12, max_iter: int = 100_000) -> tuple[np.ndarray, np.ndarray]:
