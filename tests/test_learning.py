@@ -26,10 +26,12 @@ class SafeProbability(BaseCallback):
         self.history.append(RiskyChoiceEnv.action_probability(self.model.policy, RiskyChoiceEnv.SAFE))
 
 
-def train_risky_choice(beta: float, seed: int, updates: int, n_envs: int = 1) -> tuple[RSReinforce, np.ndarray]:
+def train_risky_choice(
+    beta: float, seed: int, updates: int, n_envs: int = 1, **kwargs: object
+) -> tuple[RSReinforce, np.ndarray]:
     """P(safe) before each of ``updates`` updates of the defaults (10 episodes each) on ``n_envs`` envs."""
     env = RiskyChoiceEnv() if n_envs == 1 else make_vec_env(RiskyChoiceEnv, n_envs=n_envs, seed=seed)
-    model = RSReinforce("MlpPolicy", env, beta=beta, seed=seed)
+    model = RSReinforce("MlpPolicy", env, beta=beta, seed=seed, **kwargs)
     recorder = SafeProbability()
     model.learn(updates * model.n_episodes, callback=recorder)
     return model, np.array(recorder.history)
@@ -59,10 +61,13 @@ def test_risk_averse_beta_takes_the_sure_reward_others_the_gamble(beta, expected
 
 
 def test_default_optimizer_keeps_the_learned_risk_averse_choice():
-    # The failure mode of plain Adam with same-sign weights: after converging, the policy drifts off its arm
-    # (seed 3 did so within 1000 updates in benchmarks/bandit_stability.py). With the defaults it stays.
-    _, p_safe = train_risky_choice(-1.0, 3, updates=1000)  # untrained at seed 3: P(safe) 0.500, below 0.9 (measured)
-    assert p_safe[300:].min() > 0.9
+    # The failure mode of plain Adam with same-sign weights (the paper's raw weights, baseline=None): after converging,
+    # the policy drifts off its arm. Seed 3, one env, measured: P(safe) after update 300 falls to 0.180 with plain Adam
+    # (policy_kwargs=dict(optimizer_kwargs=dict(amsgrad=False))) and stays at 0.907 or more with the default AMSGrad;
+    # untrained 0.500. With the default centred weights plain Adam stays too (1.000), so they would not test the
+    # optimizer.
+    _, p_safe = train_risky_choice(-1.0, 3, updates=1000, baseline=None)
+    assert p_safe[300:].min() > 0.8
 
 
 def test_learns_cartpole():
