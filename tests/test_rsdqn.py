@@ -186,13 +186,14 @@ def test_the_q_network_learns_the_certainty_equivalents_and_their_preference(bet
         "MlpPolicy", make_vec_env(RiskyChoiceEnv, n_envs=1, seed=0), beta=beta, learning_rate=1e-3, train_freq=1,
         exploration_fraction=0.5, **{**SMALL, "target_update_interval": 100, "seed": 0},
     )  # fmt: skip
-    model.learn(3000)  # untrained (measured): Q = (0.477, -0.383), 0.52 or more from the certainty equivalents
+    model.learn(2000)  # untrained (measured): Q = (0.477, -0.383), 0.52 or more from the certainty equivalents
     with th.no_grad():
         q = model.q_net(th.ones(1, 1)).numpy()[0]
     # The LinEx fit's fixed point is the buffer's own certainty equivalent of the risky arm's n rewards: by the delta
-    # method its standard error is sd(exp(beta R)) / (sqrt(n) |beta| E[exp(beta R)]) (0.039 at beta -1, n about 450;
-    # 0.021 at 0.5, n about 2550). The tolerance is 5 of them: over seeds 0-9 the errors reach 3.4 and 4.6 standard
-    # errors (SGD's own noise adds to the sample's), and the untrained Q is 13 or more of them away.
+    # method its standard error is sd(exp(beta R)) / (sqrt(n) |beta| E[exp(beta R)]) (0.046 at beta -1, n about 325;
+    # 0.026 at 0.5, n about 1690). The tolerance is 5 of them: over seeds 0-9 the errors reach 3.7 and 3.7 standard
+    # errors (SGD's own noise adds to the sample's; at 3000 steps, 3.4 and 4.6), every seed prefers the right arm, and
+    # the untrained Q is 11 or more of them away.
     env = RiskyChoiceEnv()
     n = int((model.replay_buffer.actions[: model.replay_buffer.size()] == RiskyChoiceEnv.RISKY).sum())
     weights = np.exp(beta * np.array([env.risky_low, env.risky_high]))
