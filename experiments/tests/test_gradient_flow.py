@@ -57,7 +57,14 @@ def test_a_short_flow_end_to_end(tmp_path, capsys):
     assert rows["below"]["final_certainty_equivalent"] < rows["below"]["reference"] + 0.5 < rows["below"]["optimum"]
     assert rows["above"]["on_dp_route_from"] == 10 and rows["above"]["final_lane"] == 0
     assert (tmp_path / "gradient_flow.png").stat().st_size > 10_000
-    assert "| 35 | -0.2689 (below) | 0.05 | -1 | 10 | - |" in (tmp_path / "summary.md").read_text()
+    assert "| 35 | -0.2689 (below) | 0.05 | 0 | -1 | 10 | - |" in (tmp_path / "summary.md").read_text()
     with pytest.raises(SystemExit):
         cli.main(["gradient-flow", "--layouts", "0", "--out", str(tmp_path)])
     assert "layout 0 has no switch" in capsys.readouterr().err
+
+
+def test_an_entropy_bonus_trades_the_criterion_for_spread():
+    beta = layout_betas(35)["below"]
+    plain, bonus = (gradient_flow.follow(gradient_flow.FlowRun(35, "below", beta, 0.05, 50, w)) for w in (0.0, 1.0))
+    assert bonus["checkpoints"][-1]["certainty_equivalent"] < plain["checkpoints"][-1]["certainty_equivalent"]
+    assert gradient_flow.FlowRun(35, "below", beta, 0.05, 50, 1.0).name.endswith("__50steps__entropy1")

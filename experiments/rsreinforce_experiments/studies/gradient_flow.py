@@ -46,10 +46,12 @@ class FlowRun:
     beta: float
     learning_rate: float
     steps: int = STEPS
+    entropy: float = 0.0
 
     @property
     def name(self) -> str:
-        return f"layout{self.layout}__{self.side}__lr{self.learning_rate:g}__{self.steps}steps"
+        bonus = f"__entropy{self.entropy:g}" if self.entropy else ""
+        return f"layout{self.layout}__{self.side}__lr{self.learning_rate:g}__{self.steps}steps{bonus}"
 
     def path(self, out: Path) -> Path:
         return out / "runs" / f"layout{self.layout}" / f"{self.name}.json"
@@ -101,7 +103,9 @@ def weighted_model(env: Any, beta: float) -> tuple[Any, Any]:
 
 def follow(run: FlowRun) -> dict[str, Any]:
     """
-    Follow the exact gradient of the start's certainty equivalent with Adam from zero logits.
+    Follow the exact gradient of the start's certainty equivalent with Adam from zero logits (plus, with
+    ``run.entropy``, that weight times the policy's mean entropy over the non-terminal cells, an entropy bonus whose
+    gradient does not fade where the policy seldom goes).
 
     :return: the run's record: the DP's optimum and lane, the risk-neutral route's value, and the checkpoints
     """
@@ -125,8 +129,10 @@ def follow(run: FlowRun) -> dict[str, Any]:
     checkpoints = []
     for step in range(1, run.steps + 1):
         certainty_equivalent = th.log(exponential_utility(logits, weighted, terminal, env.max_steps)[env.start]) / run.beta
+        policy = th.softmax(logits, dim=1)
+        entropy = -(policy * th.log(policy)).sum(dim=1)[~terminal].mean()
         optimizer.zero_grad()
-        (-certainty_equivalent).backward()
+        (-(certainty_equivalent + run.entropy * entropy)).backward()
         if step in CHECKPOINTS:
             assert logits.grad is not None
             greedy = logits.detach().argmax(dim=1).numpy()
@@ -154,6 +160,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layouts", nargs="+", type=int, default=list(LAYOUTS))
     parser.add_argument("--learning-rates", nargs="+", type=float, default=list(LEARNING_RATES))
     parser.add_argument("--steps", type=int, default=STEPS)
+    parser.add_argument("--entropies", nargs="+", type=float, default=[0.0], help="entropy bonuses' weights")
 
 
 def runs(args: argparse.Namespace) -> list[FlowRun]:
@@ -164,12 +171,19 @@ def runs(args: argparse.Namespace) -> list[FlowRun]:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     if any(rate <= 0 for rate in args.learning_rates):
         raise ValueError(f"--learning-rates must be positive, got {args.learning_rates}")
+    if any(weight < 0 for weight in args.entropies):
+        raise ValueError(f"--entropies must be >= 0, got {args.entropies}")
     found = []
     for layout in args.layouts:
         if (betas := layout_betas(layout)) is None:
             raise ValueError(f"--layouts: layout {layout} has no switch in [-0.5, 0] (not a kept layout)")
-        rates = args.learning_rates
-        found += [FlowRun(layout, side, beta, rate, args.steps) for side, beta in betas.items() for rate in rates]
+        settings = [
+            (side, beta, rate, weight)
+            for side, beta in betas.items()
+            for rate in args.learning_rates
+            for weight in args.entropies
+        ]
+        found += [FlowRun(layout, side, beta, rate, args.steps, weight) for side, beta, rate, weight in settings]
     return found
 
 
@@ -186,12 +200,17 @@ def first_step(record: dict[str, Any], lane: int | None) -> int | None:
 def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per run: where the flow ends, when it first takes the short route and when the DP's."""
     rows = []
-    for record in sorted(records, key=lambda r: (r["spec"]["layout"], r["spec"]["side"], r["spec"]["learning_rate"])):
+
+    def order(record: dict[str, Any]) -> tuple[int, str, float, float]:
+        spec = record["spec"]
+        return spec["layout"], spec["side"], spec.get("entropy", 0.0), spec["learning_rate"]
+
+    for record in sorted(records, key=order):
         checkpoints = record["checkpoints"]
         on_short = [c["step"] for c in checkpoints if c["lane"] == 0]
         final = checkpoints[-1]
         rows.append({
-            **record["spec"],
+            "entropy": 0.0, **record["spec"],
             "optimum": record["optimum"], "reference": record["reference"], "dp_lane": record["dp_lane"],
             "final_lane": final["lane"], "final_certainty_equivalent": final["certainty_equivalent"],
             "first_on_short_route": on_short[0] if on_short else None,
@@ -213,15 +232,17 @@ def summary_markdown(rows: Sequence[dict[str, Any]]) -> str:
         "The exact gradient of the start's certainty equivalent (max_steps 40) of a tabular softmax policy, from the",
         "uniform policy, with Adam; the greedy route's lane at each checkpoint (0: the short route along the hazards).",
         "Short route from: the first checkpoint on it. DP's route from: the checkpoint from which it stays on the DP's.",
+        "Entropy: the weight of a bonus of the policy's mean entropy over the cells (0: the criterion alone).",
         "",
-        "| layout | beta | Adam's step | DP's lane | short route from | DP's route from | CE at the end | optimum | "
+        "| layout | beta | Adam's step | entropy | DP's lane | short route from | DP's route from | CE at the end | optimum | "
         "short route's CE | gradient norm: start, least on the short route |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for row in rows:
         plateau = "-" if row["plateau_gradient_norm"] is None else f"{row['plateau_gradient_norm']:.2g}"
         lines.append(
-            f"| {row['layout']} | {row['beta']:+g} ({row['side']}) | {row['learning_rate']:g} | {row['dp_lane']} "
+            f"| {row['layout']} | {row['beta']:+g} ({row['side']}) | {row['learning_rate']:g} | {row['entropy']:g} "
+            f"| {row['dp_lane']} "
             f"| {step(row['first_on_short_route'])} | {step(row['on_dp_route_from'])} "
             f"| {row['final_certainty_equivalent']:.3f} | {row['optimum']:.3f} | {row['reference']:.3f} "
             f"| {row['start_gradient_norm']:.2g}, {plateau} |"
@@ -230,13 +251,14 @@ def summary_markdown(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def plot(records: Sequence[dict[str, Any]], path: Path) -> None:
-    """Per layout below its switch: the certainty equivalent along the flow, with the optimum and the short route's."""
+    """Per layout below its switch: the certainty equivalent along the flow (no entropy bonus), with the optimum and
+    the short route's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    below = sorted((r for r in records if r["spec"]["side"] == "below"), key=lambda r: r["spec"]["layout"])
+    below = [r for r in records if r["spec"]["side"] == "below" and not r["spec"].get("entropy")]
     layouts = sorted({r["spec"]["layout"] for r in below})
     figure, axes = plt.subplots(1, len(layouts), figsize=(4.6 * len(layouts), 4.2), layout="constrained", squeeze=False)
     for axis, layout in zip(axes[0], layouts, strict=True):
