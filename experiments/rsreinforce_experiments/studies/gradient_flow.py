@@ -11,9 +11,12 @@ which equals :func:`sb3_rsreinforce.envs.grid_dp.policy_value` (tested): no samp
 
 At each of :data:`CHECKPOINTS` it records the softmax policy's certainty equivalent, its greedy route's lane (0: the
 short route, the DP's lane below the switch, None: no route to the goal) and the gradient's norm. Per run: the first
-step on the short route, the first on the DP's route, and the steps between (the plateau).
+step on the short route, the first on the DP's route, and the steps between (the plateau). ``--entropies`` adds an
+entropy bonus (exploration that lasts) to the objective followed, the certainty equivalent still the measure.
 
     python -m rsreinforce_experiments gradient-flow --out docs/results/risk/gradient_flow
+    python -m rsreinforce_experiments gradient-flow --learning-rates 0.05 --entropies 0.1 1.0 \
+        --out docs/results/risk/gradient_flow
 """
 
 import argparse
@@ -39,7 +42,7 @@ CHECKPOINTS = (10, 25, 50, 100, 200, 300, 500, 1000, 1500, 2000, 3000, 5000, 750
 
 @dataclass(frozen=True)
 class FlowRun:
-    """The exact gradient flow on one layout at one of its two betas, at one learning rate."""
+    """The exact gradient flow on one layout at one of its two betas, at one learning rate (and entropy bonus)."""
 
     layout: int
     side: str
@@ -69,7 +72,8 @@ RUN = FlowRun
 def exponential_utility(logits: Any, weighted: Any, terminal: Any, horizon: int) -> Any:
     """
     ``E[exp(beta R)]`` from every cell under the softmax policy of ``logits``, over at most ``horizon`` steps (a
-    truncated episode ends there, as in the env), by that many backups: differentiable in ``logits``.
+    truncated episode ends there, as in the env), as that many backups in one matrix power: differentiable in
+    ``logits``.
 
     :param logits: a ``(n_cells, 4)`` float64 tensor
     :param weighted: ``P(s' | s, a) exp(beta r(s, a, s'))``, ``(n_cells, 4, n_cells)`` (:func:`weighted_model`)
