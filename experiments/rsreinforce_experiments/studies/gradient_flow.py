@@ -87,9 +87,9 @@ def exponential_utility(logits: Any, weighted: Any, terminal: Any, horizon: int)
     # One backup is affine, U <- M U + c (M over the non-terminal cells, c the mass that ends), so the horizon's
     # backups are one power of the augmented matrix [[M, c], [0, 1]] applied to U_0 = 1: a truncated episode counts 1.
     step = th.einsum("sa,sat->st", policy, weighted)
-    ends = (step * terminal).sum(dim=1)
-    step = step * ~terminal
-    step, ends = th.where(terminal[:, None], 0.0, step), th.where(terminal, 1.0, ends)
+    ends = (step * terminal).sum(dim=1)  # the mass that moves into a terminal cell: c
+    step = step * ~terminal  # the rest, among the non-terminal cells: M
+    step, ends = th.where(terminal[:, None], 0.0, step), th.where(terminal, 1.0, ends)  # a terminal cell's row: U = 1
     last = th.cat([th.zeros(len(terminal), dtype=th.float64), th.ones(1, dtype=th.float64)])
     augmented = th.cat([th.cat([step, ends[:, None]], dim=1), last[None, :]])
     return (th.linalg.matrix_power(augmented, horizon) @ th.ones(len(last), dtype=th.float64))[:-1]
@@ -201,20 +201,25 @@ def first_step(record: dict[str, Any], lane: int | None) -> int | None:
     return None
 
 
+def spec_of(record: dict[str, Any]) -> FlowRun:
+    """:return: a record's run, its fields filled with their defaults (a record from before ``entropy`` has none)"""
+    return FlowRun(**record["spec"])
+
+
 def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per run: where the flow ends, when it first takes the short route and when the DP's."""
     rows = []
 
     def order(record: dict[str, Any]) -> tuple[int, str, float, float]:
-        spec = record["spec"]
-        return spec["layout"], spec["side"], spec.get("entropy", 0.0), spec["learning_rate"]
+        run = spec_of(record)
+        return run.layout, run.side, run.entropy, run.learning_rate
 
     for record in sorted(records, key=order):
         checkpoints = record["checkpoints"]
         on_short = [c["step"] for c in checkpoints if c["lane"] == 0]
         final = checkpoints[-1]
         rows.append({
-            "entropy": 0.0, **record["spec"],
+            **asdict(spec_of(record)),
             "optimum": record["optimum"], "reference": record["reference"], "dp_lane": record["dp_lane"],
             "final_lane": final["lane"], "final_certainty_equivalent": final["certainty_equivalent"],
             "first_on_short_route": on_short[0] if on_short else None,
@@ -262,7 +267,7 @@ def plot(records: Sequence[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    below = [r for r in records if r["spec"]["side"] == "below" and not r["spec"].get("entropy")]
+    below = [r for r in records if r["spec"]["side"] == "below" and spec_of(r).entropy == 0]
     layouts = sorted({r["spec"]["layout"] for r in below})
     figure, axes = plt.subplots(1, len(layouts), figsize=(4.6 * len(layouts), 4.2), layout="constrained", squeeze=False)
     for axis, layout in zip(axes[0], layouts, strict=True):
