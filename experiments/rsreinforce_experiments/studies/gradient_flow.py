@@ -280,7 +280,8 @@ def plot(records: Sequence[dict[str, Any]], path: Path) -> None:
         axis.axhline(rows[0]["reference"], color="tab:red", linestyle="--", linewidth=1.2, label="short route")
         low = min(rows[0]["reference"], rows[0]["optimum"]) - 2.5
         axis.set(xscale="log", ylim=(low, rows[0]["optimum"] + 0.8), xlabel="exact gradient steps")
-        axis.set(title=f"layout {layout}, beta {rows[0]['spec']['beta']:g}", ylabel="certainty equivalent at the start")
+        axis.set(title=f"layout {layout}, beta {rows[0]['spec']['beta']:g}")
+        axis.set(ylabel="certainty equivalent at the start (return)")
         axis.grid(alpha=0.3)
         axis.legend(loc="lower right", fontsize=8)
     figure.suptitle("The exact policy gradient below the switch: the short route is a plateau on the way to the optimum")
