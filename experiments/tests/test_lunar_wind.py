@@ -14,8 +14,8 @@ from rsreinforce_experiments.studies.lunar_wind import EVAL_EPISODES, LunarRun
 
 
 def arguments(**overrides):
-    values = {"algos": ["ppo", "rsppo"], "rsppo_betas": [-0.01, -0.1], "rsdqn_betas": [-0.1], "seeds": 2,
-              "first_seed": 0, "timesteps": None, "rsdqn_critics": ["linex"]} | overrides  # fmt: skip
+    values = {"algos": ["ppo", "rsppo"], "rsppo_betas": [-0.01, -0.1], "rsdqn_betas": [-0.1], "rsqrdqn_betas": [-0.081],
+              "seeds": 2, "first_seed": 0, "timesteps": None, "rsdqn_critics": ["linex"]} | overrides  # fmt: skip
     return argparse.Namespace(**values)
 
 
@@ -31,6 +31,25 @@ def test_runs_go_seed_by_seed_over_every_arm_and_reject_beta_zero():
     assert [r.arm for r in both] == ["dqn", "rsdqn_beta-0.1", "rsdqn_beta-0.1_preconditioned"]
     assert both[2].name == "rsdqn_beta-0.1_preconditioned__seed0" and both[1].name == "rsdqn_beta-0.1__seed0"
     assert lunar_wind.RSDQN_CRITICS[both[2].critic] == ("critic_options:dict(precondition=True, proximal_weight=1.0)",)
+
+
+def test_the_quantile_arms_train_with_the_studys_quantiles_and_rsqrdqns_parent_is_qrdqn(tmp_path, monkeypatch):
+    quantile = lunar_wind.runs(arguments(algos=["dqn", "qrdqn", "rsqrdqn"], seeds=1))
+    assert [(r.arm, r.n_quantiles) for r in quantile] == [("dqn", None), ("qrdqn", 50), ("rsqrdqn_beta-0.081", 50)]
+    assert quantile[2].name == "rsqrdqn_beta-0.081__seed0" and lunar_wind.PARENTS["rsqrdqn"] == "qrdqn"
+    with pytest.raises(ValueError, match="--rsqrdqn-betas: beta 0 is the parent's arm"):
+        lunar_wind.runs(arguments(algos=["rsqrdqn"], rsqrdqn_betas=[0.0]))
+    # A record written before the field existed reads back as the same run (the runner resumes it).
+    assert LunarRun(**{"algo": "dqn", "beta": None, "seed": 0, "timesteps": None}) == quantile[0]
+    calls = []
+    monkeypatch.setattr(lunar_wind, "zoo_train", lambda *args, **kwargs: calls.append(tuple(args[5])))
+    monkeypatch.setattr(lunar_wind, "evaluate", lambda *args, **kwargs: evaluation(0, 0))
+    quantile[2].train(tmp_path)
+    quantile[0].train(tmp_path)
+    assert calls == [
+        (lunar_wind.WRAPPER, "beta:-0.081", "policy_kwargs:dict(net_arch=[256, 256], n_quantiles=50)"),
+        (lunar_wind.WRAPPER,),
+    ]
 
 
 def evaluation(crashes: int, landings: int, returns: list[float] | None = None) -> dict:

@@ -4,9 +4,12 @@ Benchmark 3: crashes on windy LunarLander, and what lowering them costs in mean 
 Every arm trains on ``LunarLander-v3`` with ``enable_wind=True`` (gymnasium's default wind, ``wind_power=15``, and
 turbulence, ``turbulence_power=1.5``) through the RL Zoo, as a zoo user would, at the zoo's budget: PPO with rl_zoo3's
 tuned settings, RSPPO with the shipped entry at each of ``--rsppo-betas``, DQN with rl_zoo3's settings and RSDQN with
-the shipped entry at each of ``--rsdqn-betas``. The betas are the ones ``rsreinforce-zoo choose-beta`` proposes for
-this env (see the guide "Choosing beta"). Training adds :class:`~sb3_rsreinforce.envs.lunar.LunarLanderOutcome`
-(``env_wrapper``), so the saved model's test env reports how each episode ended, and ``risk-eval`` reads it too.
+the shipped entry at each of ``--rsdqn-betas``, and the quantile critics, QR-DQN with rl_zoo3's settings and RSQRDQN
+with the shipped entry at each of ``--rsqrdqn-betas``, both with ``N_QUANTILES`` quantiles in place of the zoo's 170.
+The betas are the ones ``rsreinforce-zoo choose-beta`` proposes for this env (see the guide "Choosing beta");
+RSQRDQN's is RSDQN's strongest, so that the two critics are compared at one beta. Training adds
+:class:`~sb3_rsreinforce.envs.lunar.LunarLanderOutcome` (``env_wrapper``), so the saved model's test env reports how
+each episode ended, and ``risk-eval`` reads it too.
 
 Each final model is evaluated over ``EVAL_EPISODES`` episodes with sampled and with deterministic actions on the
 training wind, and with deterministic actions at every ``wind_power`` of ``WIND_SWEEP`` (turbulence unchanged). Per
@@ -42,7 +45,7 @@ from rsreinforce_experiments.zoo_runs import (
     zoo_train,
 )
 
-HELP = "benchmark 3: crash, landing and hover rates on windy LunarLander, PPO/DQN against RSPPO/RSDQN"
+HELP = "benchmark 3: crash, landing and hover rates on windy LunarLander, PPO/DQN/QR-DQN against RSPPO/RSDQN/RSQRDQN"
 OUT = "runs/lunar_wind"
 EXTRAS: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
@@ -50,15 +53,24 @@ ENV = "LunarLander-v3"
 ENV_KWARGS = ("enable_wind:True",)
 """gymnasium's wind at its defaults: ``wind_power`` 15, ``turbulence_power`` 1.5."""
 WRAPPER = "env_wrapper:'sb3_rsreinforce.envs.lunar.LunarLanderOutcome'"
-ALGOS = ("ppo", "rsppo", "dqn", "rsdqn")
-PARENTS = {"rsppo": "ppo", "rsdqn": "dqn"}
+ALGOS = ("ppo", "rsppo", "dqn", "rsdqn", "qrdqn", "rsqrdqn")
+PARENTS = {"rsppo": "ppo", "rsdqn": "dqn", "rsqrdqn": "qrdqn"}
 """Each member's parent, whose arm (beta 0) is named as its algorithm: the criterion's comparison."""
-CONFIGS = {"ppo": "rsppo.yml", "rsppo": "rsppo.yml", "dqn": "rsdqn.yml", "rsdqn": "rsdqn.yml"}
+CONFIGS = {"ppo": "rsppo.yml", "rsppo": "rsppo.yml", "dqn": "rsdqn.yml", "rsdqn": "rsdqn.yml", "qrdqn": "rsqrdqn.yml",
+           "rsqrdqn": "rsqrdqn.yml"}  # fmt: skip
 """Where each algorithm's budget is read (our YAML's budgets are rl_zoo3's for the parent)."""
 RSPPO_BETAS = (-0.0029, -0.0088, -0.029)
 RSDQN_BETAS = (-0.0081, -0.024, -0.081)
 """``rsreinforce-zoo choose-beta --algo rsppo`` (``rsdqn``) ``--env LunarLander-v3 --env-kwargs enable_wind:True``'s
 proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
+RSQRDQN_BETAS = (-0.081,)
+"""RSDQN's strongest beta, where its LinEx critic needs the capped remedy to finish and still loses to DQN."""
+QUANTILE_ALGOS = ("qrdqn", "rsqrdqn")
+N_QUANTILES = 50
+"""The quantile critics' quantiles, in place of rl_zoo3's 170 for LunarLander (its other settings kept): with a
+gradient step per environment step, 170 quantiles cost a QR-DQN run about 1.8 CPU-hours here (the loss has
+``batch x 170 x 170`` terms) and 50 about a tenth of that per step. 50 quantiles see the return's tail down to the
+level 1/100, the resolution of an evaluation's 100 episodes."""
 RSDQN_CRITICS = {
     "linex": (),
     "preconditioned": ("critic_options:dict(precondition=True, proximal_weight=1.0)",),
@@ -95,6 +107,7 @@ class LunarRun:
     seed: int
     timesteps: int | None = None
     critic: str = "linex"
+    n_quantiles: int | None = None
 
     @property
     def arm(self) -> str:
@@ -119,6 +132,8 @@ class LunarRun:
         else:
             steps = self.timesteps
         params = [WRAPPER] + ([] if self.beta is None else [f"beta:{self.beta!r}"]) + list(RSDQN_CRITICS[self.critic])
+        if self.n_quantiles is not None:
+            params.append(f"policy_kwargs:dict(net_arch=[256, 256], n_quantiles={self.n_quantiles})")
         folder = out / "zoo" / self.name
 
         measure = functools.partial(evaluate, self.algo, folder)
@@ -160,6 +175,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     parser.add_argument("--rsppo-betas", nargs="+", type=float, default=list(RSPPO_BETAS))
     parser.add_argument("--rsdqn-betas", nargs="+", type=float, default=list(RSDQN_BETAS))
+    parser.add_argument("--rsqrdqn-betas", nargs="+", type=float, default=list(RSQRDQN_BETAS))
     parser.add_argument(
         "--rsdqn-critics", nargs="+", choices=list(RSDQN_CRITICS), default=list(DEFAULT_CRITICS), help="RSDQN's critic losses"
     )
@@ -169,13 +185,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def runs(args: argparse.Namespace) -> list[LunarRun]:
     """Seed by seed, every arm (so that a partial sweep has every arm at its first seeds)."""
-    betas = {"ppo": [None], "dqn": [None], "rsppo": args.rsppo_betas, "rsdqn": args.rsdqn_betas}
-    for name in ("rsppo_betas", "rsdqn_betas"):
+    betas = {"ppo": [None], "dqn": [None], "qrdqn": [None], "rsppo": args.rsppo_betas, "rsdqn": args.rsdqn_betas,
+             "rsqrdqn": args.rsqrdqn_betas}  # fmt: skip
+    for name in ("rsppo_betas", "rsdqn_betas", "rsqrdqn_betas"):
         if any(beta == 0 for beta in getattr(args, name)):
-            raise ValueError(f"--{name.replace('_', '-')}: beta 0 is the parent's arm (ppo, dqn), got 0")
+            raise ValueError(f"--{name.replace('_', '-')}: beta 0 is the parent's arm (ppo, dqn, qrdqn), got 0")
     critics = {algo: args.rsdqn_critics if algo == "rsdqn" else ["linex"] for algo in ALGOS}
     return [
-        LunarRun(algo, beta, seed, args.timesteps, critic)
+        LunarRun(algo, beta, seed, args.timesteps, critic, N_QUANTILES if algo in QUANTILE_ALGOS else None)
         for seed in seed_range(args)
         for algo in args.algos
         for critic in critics[algo]
@@ -325,7 +342,7 @@ def frontier_results(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return results
 
 
-FAMILIES = {"ppo": ("ppo", "rsppo"), "dqn": ("dqn", "rsdqn")}
+FAMILIES = {"ppo": ("ppo", "rsppo"), "dqn": ("dqn", "rsdqn"), "qrdqn": ("qrdqn", "rsqrdqn")}
 """Each parent with its member: one panel each in the wind sweep's figure."""
 
 
