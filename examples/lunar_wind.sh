@@ -10,14 +10,15 @@ out=docs/results/risk/lunar_wind
 rsreinforce-zoo choose-beta --algo rsppo --env LunarLander-v3 --env-kwargs enable_wind:True -o "$out/choose_beta_rsppo.json"
 rsreinforce-zoo choose-beta --algo rsdqn --env LunarLander-v3 --env-kwargs enable_wind:True -o "$out/choose_beta_rsdqn.json"
 
-# 2. PPO and DQN with rl_zoo3's tuned settings, RSPPO and RSDQN with the shipped entries at those betas (the study's
-#    defaults), 10 seeds each, at the zoo's budgets (1e6 steps for PPO and RSPPO, 1e5 for DQN and RSDQN). RSDQN runs
-#    with each critic of --rsdqn-critics (default: all three; linex, the plain LinEx loss; preconditioned, the
-#    first remedy, critic_options precondition and proximal_weight 1; preconditioned_clipped, the same with
-#    precondition_clip 1). Each model: 100 episodes with sampled and with deterministic actions, and 100
+# 2. PPO, DQN and QR-DQN with rl_zoo3's tuned settings, RSPPO, RSDQN and RSQRDQN with the shipped entries at those
+#    betas (the study's defaults; RSQRDQN at RSDQN's strongest), 10 seeds each, at the zoo's budgets (1e6 steps for
+#    PPO and RSPPO, 1e5 for the others); QR-DQN and RSQRDQN with 50 quantiles in place of the zoo's 170. RSDQN runs
+#    with each critic of --rsdqn-critics (default: linex, the plain LinEx loss, and preconditioned_capped, the remedy
+#    that finished every seed: critic_options precondition, precondition_clip 1, max_exponent_over_estimate 11 and
+#    proximal_weight 1). Each model: 100 episodes with sampled and with deterministic actions, and 100
 #    deterministic ones at wind_power 0, 5, 10, 20.
 python -m rsreinforce_experiments lunar-wind --seeds 10 --workers 2 \
-    --rsppo-betas -0.0029 -0.0088 -0.029 --rsdqn-betas -0.0081 -0.024 -0.081 --out "$out"
+    --rsppo-betas -0.0029 -0.0088 -0.029 --rsdqn-betas -0.0081 -0.024 -0.081 --rsqrdqn-betas -0.081 --out "$out"
 
 # 3. The same frontier from risk-eval, on the models the study kept (its zoo folders, not committed): for example
 #    PPO against RSPPO at the strongest beta, seeds 0 and 1, crashes as failures.

@@ -5,7 +5,7 @@ Every arm trains on ``LunarLander-v3`` with ``enable_wind=True`` (gymnasium's de
 turbulence, ``turbulence_power=1.5``) through the RL Zoo, as a zoo user would, at the zoo's budget: PPO with rl_zoo3's
 tuned settings, RSPPO with the shipped entry at each of ``--rsppo-betas``, DQN with rl_zoo3's settings and RSDQN with
 the shipped entry at each of ``--rsdqn-betas``, and the quantile critics, QR-DQN with rl_zoo3's settings and RSQRDQN
-with the shipped entry at each of ``--rsqrdqn-betas``, both with ``N_QUANTILES`` quantiles in place of the zoo's 170.
+with the shipped entry at each of ``--rsqrdqn-betas``, both with 50 quantiles (``N_QUANTILES``) in place of the zoo's 170.
 The betas are the ones ``rsreinforce-zoo choose-beta`` proposes for this env (see the guide "Choosing beta");
 RSQRDQN's is RSDQN's strongest, so that the two critics are compared at one beta. Training adds
 :class:`~sb3_rsreinforce.envs.lunar.LunarLanderOutcome` (``env_wrapper``), so the saved model's test env reports how
