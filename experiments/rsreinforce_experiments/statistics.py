@@ -73,14 +73,20 @@ def criterion_cells(rows: Sequence[dict[str, Any]], beta: float) -> dict[str, di
     }
 
 
-def verdict(own: dict[str, float], parent: dict[str, float]) -> str:
-    """:return: ``above`` or ``below`` where the two intervals are apart, else ``higher, overlapping`` or
-    ``lower, overlapping`` by the IQMs"""
+def verdict(own: dict[str, float], parent: dict[str, float], one_seed: bool = False) -> str:
+    """
+    :param one_seed: whether a side has a single seed, whose interval is a point and separates nothing
+    :return: ``above`` or ``below`` where the two intervals are apart, else ``higher, overlapping`` or
+        ``lower, overlapping`` by the IQMs; with ``one_seed``, ``higher, one seed`` or ``lower, one seed``
+    """
+    higher = "higher" if own["iqm"] >= parent["iqm"] else "lower"
+    if one_seed:
+        return f"{higher}, one seed"
     if own["ci_low"] > parent["ci_high"]:
         return "above"
     if own["ci_high"] < parent["ci_low"]:
         return "below"
-    return f"{'higher' if own['iqm'] >= parent['iqm'] else 'lower'}, overlapping"
+    return f"{higher}, overlapping"
 
 
 def beside_the_parent(
@@ -103,8 +109,9 @@ def beside_the_parent(
             continue
         own, theirs = criterion_cells(arms[arm], entry["beta"]), criterion_cells(arms[parent], entry["beta"])
         cells: dict[str, Any] = {"beta": entry["beta"], "parent": parent}
+        one_seed = min(len(arms[arm]), len(arms[parent])) < 2
         for mode in MODES:
-            cells[mode] = {"own": own[mode], "parent": theirs[mode], "verdict": verdict(own[mode], theirs[mode])}
+            cells[mode] = {"own": own[mode], "parent": theirs[mode], "verdict": verdict(own[mode], theirs[mode], one_seed)}
         result[arm] = cells
     return result
 

@@ -111,6 +111,9 @@ def test_the_summary_gives_each_arms_rates_and_returns_as_iqms_over_seeds(tmp_pa
 
 def test_each_member_arms_criterion_is_given_beside_its_parents_at_the_same_beta(tmp_path):
     records = [record("ppo", None, 0, 40, 10), record("ppo", None, 1, 20, 30), record("rsppo", -0.01, 0, 10, 10)]
+    alone = lunar_wind.summarise(records)["rsppo_beta-0.01"]["beside_the_parent"]
+    assert alone["sampled"]["verdict"] == "higher, one seed"  # a single seed's interval is a point: it separates nothing
+    records.append(record("rsppo", -0.01, 1, 10, 10))  # two equal seeds: the interval is still that point
     document = lunar_wind.write_outputs(records, tmp_path)
     assert "beside_the_parent" not in document["arms"]["ppo"]  # the parent has no beta of its own
     cells = document["arms"]["rsppo_beta-0.01"]["beside_the_parent"]
@@ -123,7 +126,7 @@ def test_each_member_arms_criterion_is_given_beside_its_parents_at_the_same_beta
     own, parent = by_hand(10, 10), (by_hand(40, 10) + by_hand(20, 30)) / 2  # the IQM of two seeds is their mean
     assert cells["sampled"]["own"]["iqm"] == pytest.approx(own) and cells["sampled"]["parent"]["iqm"] == pytest.approx(parent)
     assert cells["deterministic"]["own"]["iqm"] == pytest.approx(by_hand(5, 10))  # half the crashes (record())
-    # own 26.1; the parent's seeds -33.9 and 11.9, so its interval [-33.9, 11.9] lies below rsppo's one seed
+    # own 26.1; the parent's seeds -33.9 and 11.9, so its interval [-33.9, 11.9] lies below rsppo's two
     assert cells["sampled"]["parent"]["ci_high"] == pytest.approx(by_hand(20, 30)) and cells["sampled"]["verdict"] == "above"
     interval = {"iqm": 0.0, "ci_low": -1.0, "ci_high": 1.0}
     assert [verdict(a, interval) for a in ({"iqm": 0.5, "ci_low": -0.5, "ci_high": 2.0}, {"iqm": -3.0, "ci_low": -4.0,
