@@ -68,9 +68,9 @@ RSQRDQN_BETAS = (-0.081,)
 QUANTILE_ALGOS = ("qrdqn", "rsqrdqn")
 N_QUANTILES = 50
 """The quantile critics' quantiles, in place of rl_zoo3's 170 for LunarLander (its other settings kept): with a
-gradient step per environment step, 170 quantiles cost a QR-DQN run about 1.8 CPU-hours here (the loss has
-``batch x 170 x 170`` terms) and 50 about a tenth of that per step. 50 quantiles see the return's tail down to the
-level 1/100, the resolution of an evaluation's 100 episodes."""
+gradient step per environment step, a QR-DQN gradient step took 91.9 ms of CPU here with 170 quantiles (the loss has
+``batch x 170 x 170`` terms) and 8.6 ms with 50, side by side in one process, so a run is about 0.3 CPU-hours in place
+of 2.5. 50 quantiles see the return's tail down to the level 1/100, the resolution of an evaluation's 100 episodes."""
 RSDQN_CRITICS = {
     "linex": (),
     "preconditioned": ("critic_options:dict(precondition=True, proximal_weight=1.0)",),
