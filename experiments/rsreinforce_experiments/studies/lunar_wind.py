@@ -65,7 +65,6 @@ RSDQN_BETAS = (-0.0081, -0.024, -0.081)
 proposals at ``|beta| * scale`` 0.1, 0.3 and 1 (its seed-0 pilot: advantage scale 34.0, TD-error scale 12.3)."""
 RSQRDQN_BETAS = (-0.081,)
 """RSDQN's strongest beta, where its LinEx critic needs the capped remedy to finish and still loses to DQN."""
-QUANTILE_ALGOS = ("qrdqn", "rsqrdqn")
 N_QUANTILES = 50
 """The quantile critics' quantiles, in place of rl_zoo3's 170 for LunarLander (its other settings kept): with a
 gradient step per environment step, a QR-DQN gradient step took 91.9 ms of CPU here with 170 quantiles (the loss has
@@ -185,14 +184,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def runs(args: argparse.Namespace) -> list[LunarRun]:
     """Seed by seed, every arm (so that a partial sweep has every arm at its first seeds)."""
-    betas = {"ppo": [None], "dqn": [None], "qrdqn": [None], "rsppo": args.rsppo_betas, "rsdqn": args.rsdqn_betas,
-             "rsqrdqn": args.rsqrdqn_betas}  # fmt: skip
-    for name in ("rsppo_betas", "rsdqn_betas", "rsqrdqn_betas"):
-        if any(beta == 0 for beta in getattr(args, name)):
-            raise ValueError(f"--{name.replace('_', '-')}: beta 0 is the parent's arm (ppo, dqn, qrdqn), got 0")
+    betas: dict[str, list[float | None]] = {parent: [None] for parent in PARENTS.values()}
+    for member, parent in PARENTS.items():
+        betas[member] = getattr(args, f"{member}_betas")
+        if any(beta == 0 for beta in betas[member]):
+            raise ValueError(f"--{member}-betas: beta 0 is the parent's arm ({parent}), got 0")
     critics = {algo: args.rsdqn_critics if algo == "rsdqn" else ["linex"] for algo in ALGOS}
     return [
-        LunarRun(algo, beta, seed, args.timesteps, critic, N_QUANTILES if algo in QUANTILE_ALGOS else None)
+        LunarRun(algo, beta, seed, args.timesteps, critic, N_QUANTILES if algo in FAMILIES["qrdqn"] else None)
         for seed in seed_range(args)
         for algo in args.algos
         for critic in critics[algo]
